@@ -1,0 +1,11 @@
+"""graspdata: planar robotic-grasp datasets in one five-parameter schema (x, y, w, h, θ)."""
+
+from .dataset import Dataset, Sample
+from .errors import DataError, GraspdataError, Skip, UsageError
+from .schema import GraspSet, corners_from_params, params_from_corners, wrap_pi
+
+__version__ = "0.1.0"
+__all__ = [
+    "DataError", "Dataset", "GraspSet", "GraspdataError", "Sample", "Skip", "UsageError",
+    "corners_from_params", "params_from_corners", "wrap_pi",
+]

@@ -1,0 +1,114 @@
+"""The registry: every format graspdata reads and writes, ``detect()``, and ``read()`` /
+``write()`` for any of them. Format modules are imported on first use."""
+
+from __future__ import annotations
+
+import importlib
+from collections import Counter
+from dataclasses import replace
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from types import ModuleType
+
+from ..dataset import Dataset, Sample
+from ..errors import DataError, Skip, UsageError
+from .base import ReadOptions, WriteOptions, WriteReport
+
+FORMATS: dict[str, str] = {
+    "cornell": "graspdata.converters.cornell",
+    "labelimg2": "graspdata.converters.labelimg2",
+    "rolabelimg": "graspdata.converters.rolabelimg",
+    "jacquard": "graspdata.converters.jacquard",
+    "csv": "graspdata.converters.csv",
+}
+
+__all__ = ["FORMATS", "ReadOptions", "WriteOptions", "WriteReport", "detect", "get", "read",
+           "write"]
+
+
+def get(name: str) -> ModuleType:
+    """The format module called ``name``."""
+    if name not in FORMATS:
+        raise UsageError(f"unknown format {name!r}; known: {', '.join(FORMATS)}")
+    return importlib.import_module(FORMATS[name])
+
+
+def detect(path: Path, sniff_limit: int = 5) -> str:
+    """The one format whose files are under ``path``; UsageError naming the candidates when
+    there are several or none. Files are sniffed (a few per format), not just named."""
+    path = Path(path)
+    if not path.exists():
+        raise UsageError(f"{path}: no such file or folder")
+    found: dict[str, int] = {}
+    for name in FORMATS:
+        mod = get(name)
+        files = mod.find(path)
+        if files and any(mod.sniff(f) for f in files[:sniff_limit]):
+            found[name] = len(files)
+    if {"labelimg2", "rolabelimg"} <= set(found):
+        # Same files seen by both XML readers: decide by the dialect of the files themselves.
+        xml = get("labelimg2")
+        dialects = Counter(xml.dialect_of(f) for f in xml.find(path)[:50])
+        found.pop("rolabelimg" if dialects["labelimg2"] >= dialects["rolabelimg"] else "labelimg2")
+    if len(found) == 1:
+        return next(iter(found))
+    if not found:
+        raise UsageError(f"{path}: no annotation files of a known format ({', '.join(FORMATS)})")
+    cands = ", ".join(f"{k} ({v} files)" for k, v in found.items())
+    raise UsageError(f"{path}: ambiguous, several formats found: {cands}; choose one with --from")
+
+
+def _read_chunk(args) -> list[tuple[list[Sample], list[Skip]]]:
+    name, files, root, opts = args
+    mod = get(name)
+    return [mod.read_file(f, root, opts) for f in files]
+
+
+def read(
+    path: Path, fmt: str | None = None, opts: ReadOptions | None = None, jobs: int = 1
+) -> Dataset:
+    """Read every annotation file of format ``fmt`` (detected when None) under ``path``.
+
+    Sample ids that repeat across folders are made unique by prefixing their folder relative
+    to ``path``. Raises DataError for a file that cannot be read at all.
+    """
+    path = Path(path)
+    fmt = fmt or detect(path)
+    mod = get(fmt)
+    opts = opts or ReadOptions()
+    files = mod.find(path)
+    root = path if path.is_dir() else path.parent
+    if jobs > 1 and len(files) > 64:
+        n = max(1, len(files) // (jobs * 4))
+        chunks = [(fmt, files[i : i + n], root, opts) for i in range(0, len(files), n)]
+        with ProcessPoolExecutor(jobs) as ex:
+            results = [r for part in ex.map(_read_chunk, chunks) for r in part]
+    else:
+        results = _read_chunk((fmt, files, root, opts))
+    ds = Dataset(format=fmt, root=root)
+    for samples, skips in results:
+        ds.samples.extend(samples)
+        ds.skips.extend(skips)
+    _unique_ids(ds, root)
+    return ds
+
+
+def _unique_ids(ds: Dataset, root: Path) -> None:
+    counts = Counter(s.id for s in ds.samples)
+    if all(c == 1 for c in counts.values()):
+        return
+    renamed = []
+    for s in ds.samples:
+        if counts[s.id] > 1 and s.annotation is not None:
+            rel = Path(s.annotation).resolve().parent.relative_to(root.resolve())
+            s = replace(s, id=f"{rel.as_posix()}/{s.id}")
+        renamed.append(s)
+    ds.samples = renamed
+    dup = [k for k, v in Counter(s.id for s in ds.samples).items() if v > 1]
+    if dup:
+        raise DataError(f"sample id {dup[0]!r} appears more than once", root)
+
+
+def write(ds: Dataset, out: Path, fmt: str, opts: WriteOptions | None = None) -> WriteReport:
+    """Write ``ds`` in format ``fmt`` into the folder ``out`` (use ``outputs.staged_dir``)."""
+    return get(fmt).write(ds, Path(out), opts or WriteOptions())

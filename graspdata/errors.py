@@ -1,0 +1,44 @@
+"""Exception types and the skip record shared by every reader and command."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+
+class GraspdataError(Exception):
+    """Base class: every error graspdata raises on purpose derives from it."""
+
+
+class UsageError(GraspdataError):
+    """The command was called wrongly (bad option value, DST inside SRC, ...): exit code 2."""
+
+
+class DataError(GraspdataError):
+    """A file's content is wrong. Carries the file and, where there is one, the 1-based line."""
+
+    def __init__(self, message: str, file: str | Path | None = None, line: int | None = None):
+        self.message = message
+        self.file = None if file is None else str(file)
+        self.line = line
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = self.file or ""
+        if self.file and self.line is not None:
+            where += f":{self.line}"
+        return f"{where}: {self.message}" if where else self.message
+
+
+@dataclass(frozen=True)
+class Skip:
+    """One record a reader left out, and why. ``count`` grasps were lost with it."""
+
+    file: str
+    reason: str
+    line: int | None = None
+    count: int = 1
+
+    def __str__(self) -> str:
+        where = self.file if self.line is None else f"{self.file}:{self.line}"
+        return f"{where}: {self.reason}"

@@ -1,0 +1,183 @@
+"""The grasp schema: five parameters (x, y, w, h, theta) and the four corners they come from.
+
+Conventions (DESIGN §2): x right, y down, pixels of the source image. ``w`` is the length of the
+first edge p0→p1 (the gripper opening), ``h`` the length of p1→p2 (the jaw size), ``theta`` the
+direction of p0→p1 in [0, π), increasing from +x towards +y (clockwise on screen).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+POSITIVE = True
+NEGATIVE = False
+
+
+def wrap_pi(theta: np.ndarray | float) -> np.ndarray:
+    """Fold angles into [0, π): θ and θ + π are the same grasp."""
+    t = np.mod(np.asarray(theta, dtype=np.float64), np.pi)
+    # np.mod can return π itself for tiny negative inputs; fold that back to 0.
+    return np.where(t >= np.pi, 0.0, t)
+
+
+def corners_from_params(
+    x: np.ndarray, y: np.ndarray, w: np.ndarray, h: np.ndarray, theta: np.ndarray
+) -> np.ndarray:
+    """(N,) parameter arrays → (N, 4, 2) corners p0..p3 (DESIGN §2 formula)."""
+    x, y, w, h, theta = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta))
+    u = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * (w / 2)[:, None]
+    v = np.stack([-np.sin(theta), np.cos(theta)], axis=-1) * (h / 2)[:, None]
+    c = np.stack([x, y], axis=-1)
+    return np.stack([c - u - v, c + u - v, c + u + v, c - u + v], axis=1)
+
+
+def params_from_corners(corners: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(N, 4, 2) corners → (x, y, w, h, theta): centre = mean, first-edge rule for w and θ."""
+    c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    centre = c.mean(axis=1)
+    e0 = c[:, 1] - c[:, 0]
+    e1 = c[:, 2] - c[:, 1]
+    w = np.hypot(e0[:, 0], e0[:, 1])
+    h = np.hypot(e1[:, 0], e1[:, 1])
+    theta = wrap_pi(np.arctan2(e0[:, 1], e0[:, 0]))
+    return centre[:, 0], centre[:, 1], w, h, theta
+
+
+def _column(values, n: int, dtype, default) -> np.ndarray:
+    if values is None:
+        return np.full(n, default, dtype=dtype)
+    arr = np.asarray(values, dtype=dtype).reshape(-1)
+    if arr.shape[0] == 1 and n != 1:
+        arr = np.repeat(arr, n)
+    if arr.shape[0] != n:
+        raise ValueError(f"column has {arr.shape[0]} values for {n} grasps")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class GraspSet:
+    """Columns of N grasps. Build with :meth:`from_corners` or :meth:`from_params`.
+
+    ``corners`` are the four corners as read (file order, not necessarily a rectangle); the
+    parameters are derived from them once, at construction. ``label`` is True for positive
+    grasps, ``score`` NaN where there is none, ``sample`` the id of the sample each grasp
+    belongs to ("" inside a single sample).
+    """
+
+    corners: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    w: np.ndarray
+    h: np.ndarray
+    theta: np.ndarray
+    label: np.ndarray
+    name: np.ndarray
+    score: np.ndarray
+    sample: np.ndarray = field(repr=False)
+
+    # -- construction -------------------------------------------------------------------------
+    @classmethod
+    def from_corners(cls, corners, label=None, name=None, score=None, sample=None) -> GraspSet:
+        c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2).copy()
+        x, y, w, h, theta = params_from_corners(c)
+        return cls._build(c, (x, y, w, h, theta), label, name, score, sample)
+
+    @classmethod
+    def from_params(
+        cls, x, y, w, h, theta, label=None, name=None, score=None, sample=None
+    ) -> GraspSet:
+        """Corners are built from the parameters; θ is folded into [0, π) but the corners keep
+        the direction given (θ = 3π/2 puts p0→p1 pointing up)."""
+        x, y, w, h, theta = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta))
+        n = max(a.shape[0] for a in (x, y, w, h, theta))
+        x, y, w, h, theta = (np.broadcast_to(a, (n,)).copy() for a in (x, y, w, h, theta))
+        c = corners_from_params(x, y, w, h, theta)
+        return cls._build(c, (x, y, np.abs(w), np.abs(h), wrap_pi(theta)), label, name, score, sample)
+
+    @classmethod
+    def empty(cls) -> GraspSet:
+        return cls.from_corners(np.zeros((0, 4, 2)))
+
+    @classmethod
+    def _build(cls, corners, params, label, name, score, sample) -> GraspSet:
+        n = corners.shape[0]
+        return cls(
+            corners,
+            *params,
+            label=_column(label, n, bool, POSITIVE),
+            name=_column(name, n, object, ""),
+            score=_column(score, n, np.float64, np.nan),
+            sample=_column(sample, n, object, ""),
+        )
+
+    @classmethod
+    def concat(cls, sets: Iterable[GraspSet]) -> GraspSet:
+        sets = list(sets)
+        if not sets:
+            return cls.empty()
+        cols = {f: np.concatenate([getattr(s, f) for s in sets]) for f in _FIELDS}
+        return cls(**cols)
+
+    # -- access -------------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return self.corners.shape[0]
+
+    def __getitem__(self, index) -> GraspSet:
+        """Index, slice, boolean mask or index array → a new GraspSet (always a set)."""
+        if isinstance(index, (int, np.integer)):
+            index = [index]
+        return GraspSet(**{f: getattr(self, f)[index] for f in _FIELDS})
+
+    @property
+    def centers(self) -> np.ndarray:
+        return np.stack([self.x, self.y], axis=-1)
+
+    @property
+    def params(self) -> np.ndarray:
+        """(N, 5) array of x, y, w, h, θ."""
+        return np.stack([self.x, self.y, self.w, self.h, self.theta], axis=-1)
+
+    @property
+    def rect_corners(self) -> np.ndarray:
+        """Corners of the exact rectangles the five parameters describe (not the kept ones)."""
+        return corners_from_params(self.x, self.y, self.w, self.h, self.theta)
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Direction of the kept p0→p1 in [0, 2π): the facing that θ mod π drops."""
+        e0 = self.corners[:, 1] - self.corners[:, 0]
+        return np.mod(np.arctan2(e0[:, 1], e0[:, 0]), 2 * np.pi)
+
+    def replace(self, **columns) -> GraspSet:
+        """Same geometry, other label / name / score / sample columns."""
+        allowed = {"label", "name", "score", "sample"}
+        if set(columns) - allowed:
+            raise ValueError(f"only {sorted(allowed)} can be replaced; rebuild for geometry")
+        n = len(self)
+        kw = {f: getattr(self, f) for f in _FIELDS}
+        dtypes = {"label": bool, "name": object, "score": np.float64, "sample": object}
+        for k, v in columns.items():
+            kw[k] = _column(v, n, dtypes[k], None)
+        return GraspSet(**kw)
+
+    def with_corners(self, corners: np.ndarray) -> GraspSet:
+        """New geometry (e.g. after augmentation), same other columns."""
+        g = GraspSet.from_corners(corners)
+        return GraspSet(
+            **{f: getattr(g, f) for f in _GEOMETRY},
+            **{f: getattr(self, f) for f in _ATTRS},
+        )
+
+    def positives(self) -> GraspSet:
+        return self[self.label]
+
+    def negatives(self) -> GraspSet:
+        return self[~self.label]
+
+
+_GEOMETRY: Sequence[str] = ("corners", "x", "y", "w", "h", "theta")
+_ATTRS: Sequence[str] = ("label", "name", "score", "sample")
+_FIELDS: Sequence[str] = (*_GEOMETRY, *_ATTRS)
