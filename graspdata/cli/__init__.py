@@ -12,6 +12,15 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "convert": ("graspdata.cli.convert:convert", "Convert a dataset between formats."),
     "detect": ("graspdata.cli.convert:detect", "Print the format of a dataset folder or file."),
     "angles": ("graspdata.cli.angles:angles", "Convert angle values between conventions."),
+    "score": ("graspdata.cli.score:score", "Score predictions with the rectangle metric."),
+    "augment": ("graspdata.cli.augment:augment", "Augment images together with their grasps."),
+    "stats": ("graspdata.cli.qa:stats", "Summarise a dataset: counts, sizes, angles."),
+    "validate": ("graspdata.cli.qa:validate", "List every problem in a dataset, with its file."),
+    "draw": ("graspdata.cli.qa:draw", "Draw grasps (and predictions) on the images."),
+    "synth": ("graspdata.cli.synth:synth", "Make a synthetic dataset with known grasps."),
+    "cornell": ("graspdata.cli.cornell:cornell", "Cornell helpers (depth from point clouds)."),
+    "train": ("graspdata.cli.train:train", "Train the reference G-RCenterNet detector."),
+    "predict": ("graspdata.cli.train:predict", "Predict grasps with a trained checkpoint."),
 }
 
 
