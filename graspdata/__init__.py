@@ -6,6 +6,14 @@ from .schema import GraspSet, corners_from_params, params_from_corners, wrap_pi
 
 __version__ = "0.1.0"
 __all__ = [
-    "DataError", "Dataset", "GraspSet", "GraspdataError", "Sample", "Skip", "UsageError",
-    "corners_from_params", "params_from_corners", "wrap_pi",
+    "DataError",
+    "Dataset",
+    "GraspSet",
+    "GraspdataError",
+    "Sample",
+    "Skip",
+    "UsageError",
+    "corners_from_params",
+    "params_from_corners",
+    "wrap_pi",
 ]

@@ -76,28 +76,43 @@ CONVENTIONS: dict[str, Convention] = {
         ),
         Convention("rolabelimg", "roLabelImg <angle>: radians [0, π), clockwise"),
         Convention(
-            "jacquard", "Jacquard: degrees [-90, 90), clockwise on screen", unit="deg",
-            start=-90.0, period=_DEG,
+            "jacquard",
+            "Jacquard: degrees [-90, 90), clockwise on screen",
+            unit="deg",
+            start=-90.0,
+            period=_DEG,
         ),
         Convention(
-            "ggcnn", "GG-CNN / GR-ConvNet: radians [-π/2, π/2), counter-clockwise on screen",
-            sign=-1, start=-HALF_PI,
+            "ggcnn",
+            "GG-CNN / GR-ConvNet: radians [-π/2, π/2), counter-clockwise on screen",
+            sign=-1,
+            start=-HALF_PI,
         ),
         Convention(
-            "le90", "mmrotate le90: radians [-π/2, π/2), clockwise, w ≥ h", start=-HALF_PI,
+            "le90",
+            "mmrotate le90: radians [-π/2, π/2), clockwise, w ≥ h",
+            start=-HALF_PI,
             long_edge=True,
         ),
         Convention(
-            "le135", "mmrotate le135: radians [-π/4, 3π/4), clockwise, w ≥ h", start=-np.pi / 4,
+            "le135",
+            "mmrotate le135: radians [-π/4, 3π/4), clockwise, w ≥ h",
+            start=-np.pi / 4,
             long_edge=True,
         ),
         Convention(
-            "oc", "mmrotate 1.x oc: radians [-π/2, 0), clockwise, w/h swapped to fit",
-            start=-HALF_PI, period=HALF_PI, quarter=True,
+            "oc",
+            "mmrotate 1.x oc: radians [-π/2, 0), clockwise, w/h swapped to fit",
+            start=-HALF_PI,
+            period=HALF_PI,
+            quarter=True,
         ),
         Convention(
-            "opencv", "OpenCV RotatedRect: degrees, clockwise on screen, width edge; "
-            "written in [0, 180), read in any range", unit="deg", period=_DEG,
+            "opencv",
+            "OpenCV RotatedRect: degrees, clockwise on screen, width edge; "
+            "written in [0, 180), read in any range",
+            unit="deg",
+            period=_DEG,
         ),
     ]
 }
@@ -121,7 +136,11 @@ def box_from(src: str, w, h, angle) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     """A box in convention ``src`` → (w, h, θ) in ours (image). Boxes of le90/le135/oc need no
     swap on the way in: their angle already describes their own ``w``."""
     phi = get(src).to_pivot(angle)
-    return (np.asarray(w, dtype=np.float64), np.asarray(h, dtype=np.float64), _wrap(phi, 0.0, np.pi))
+    return (
+        np.asarray(w, dtype=np.float64),
+        np.asarray(h, dtype=np.float64),
+        _wrap(phi, 0.0, np.pi),
+    )
 
 
 def box_to(dst: str, w, h, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
@@ -76,14 +76,27 @@ class Dataset:
         import pandas as pd
 
         g = self.grasps()
-        images = np.concatenate(
-            [np.full(len(s.grasps), "" if s.image is None else str(s.image), dtype=object)
-             for s in self.samples]
-        ) if self.samples else np.zeros(0, dtype=object)
+        images = (
+            np.concatenate(
+                [
+                    np.full(len(s.grasps), "" if s.image is None else str(s.image), dtype=object)
+                    for s in self.samples
+                ]
+            )
+            if self.samples
+            else np.zeros(0, dtype=object)
+        )
         cols = {
-            "sample": g.sample, "image": images, "x": g.x, "y": g.y, "w": g.w, "h": g.h,
-            "theta": g.theta, "label": np.where(g.label, "positive", "negative"),
-            "name": g.name, "score": g.score,
+            "sample": g.sample,
+            "image": images,
+            "x": g.x,
+            "y": g.y,
+            "w": g.w,
+            "h": g.h,
+            "theta": g.theta,
+            "label": np.where(g.label, "positive", "negative"),
+            "name": g.name,
+            "score": g.score,
         }
         corners = g.corners.reshape(-1, 8)
         for j, c in enumerate(CORNER_COLUMNS):

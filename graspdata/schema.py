@@ -7,8 +7,8 @@ direction of p0→p1 in [0, π), increasing from +x towards +y (clockwise on scr
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -91,11 +91,15 @@ class GraspSet:
     ) -> GraspSet:
         """Corners are built from the parameters; θ is folded into [0, π) but the corners keep
         the direction given (θ = 3π/2 puts p0→p1 pointing up)."""
-        x, y, w, h, theta = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta))
+        x, y, w, h, theta = (
+            np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta)
+        )
         n = max(a.shape[0] for a in (x, y, w, h, theta))
         x, y, w, h, theta = (np.broadcast_to(a, (n,)).copy() for a in (x, y, w, h, theta))
         c = corners_from_params(x, y, w, h, theta)
-        return cls._build(c, (x, y, np.abs(w), np.abs(h), wrap_pi(theta)), label, name, score, sample)
+        return cls._build(
+            c, (x, y, np.abs(w), np.abs(h), wrap_pi(theta)), label, name, score, sample
+        )
 
     @classmethod
     def empty(cls) -> GraspSet:

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import importlib
 from collections import Counter
-from dataclasses import replace
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 
@@ -22,8 +22,16 @@ FORMATS: dict[str, str] = {
     "csv": "graspdata.converters.csv",
 }
 
-__all__ = ["FORMATS", "ReadOptions", "WriteOptions", "WriteReport", "detect", "get", "read",
-           "write"]
+__all__ = [
+    "FORMATS",
+    "ReadOptions",
+    "WriteOptions",
+    "WriteReport",
+    "detect",
+    "get",
+    "read",
+    "write",
+]
 
 
 def get(name: str) -> ModuleType:

@@ -74,8 +74,10 @@ def walk_files(root: Path, pattern: str) -> list[Path]:
     if root.is_file():
         return [root] if root.match(pattern) and not is_backup(root) else []
     out = [
-        p for p in root.rglob(pattern)
-        if p.is_file() and not is_backup(p)
+        p
+        for p in root.rglob(pattern)
+        if p.is_file()
+        and not is_backup(p)
         and not any(part.startswith(".") for part in p.relative_to(root).parts[:-1])
     ]
     return sorted(out)

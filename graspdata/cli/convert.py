@@ -1,0 +1,203 @@
+"""``graspdata convert`` and ``graspdata detect``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .. import converters
+from ..errors import DataError, Skip
+from ..outputs import check_src_dst, staged_dir
+from .common import echo_json, handle_errors, jobs_option, json_option, strict_option
+
+_FORMATS = click.Choice(list(converters.FORMATS))
+
+
+@click.command()
+@click.argument("path", type=click.Path(exists=True, path_type=Path))
+@handle_errors
+def detect(path: Path) -> None:
+    """Print the format of the dataset at PATH (a folder or one annotation file).
+
+    An unknown or ambiguous folder is an error (exit 2) that names the candidates.
+    """
+    click.echo(converters.detect(path))
+
+
+@click.command()
+@click.argument("src", type=click.Path(exists=True, path_type=Path))
+@click.argument("dst", type=click.Path(path_type=Path))
+@click.option("--from", "src_fmt", type=_FORMATS, help="Format of SRC (default: detected).")
+@click.option("--to", "dst_fmt", type=_FORMATS, required=True, help="Format to write.")
+@click.option(
+    "--images",
+    type=click.Choice(["copy", "link", "none"]),
+    default="copy",
+    show_default=True,
+    help="Copy images (and depth/mask) into DST, symlink them, or write annotations only.",
+)
+@click.option(
+    "--cornell-style",
+    type=click.Choice(["plain", "original"]),
+    default="plain",
+    show_default=True,
+    help="Cornell output: plain (LF) or original (CRLF, trailing space on lines 1-3).",
+)
+@click.option(
+    "--naming",
+    type=click.Choice(["keep", "cornell"]),
+    default="keep",
+    show_default=True,
+    help="Cornell output: keep sample ids, or renumber pcd0000... in DST/01/ with mapping.csv "
+    "so GG-CNN / GR-ConvNet loaders read DST unchanged.",
+)
+@click.option(
+    "--angle-unit",
+    type=click.Choice(["rad", "deg"]),
+    default="rad",
+    show_default=True,
+    help="Unit of the XML <angle> values read (the tools write radians).",
+)
+@click.option(
+    "--out-angle-unit",
+    type=click.Choice(["rad", "deg"]),
+    default="rad",
+    show_default=True,
+    help="Unit of the XML <angle> values written.",
+)
+@click.option(
+    "--opening-edge",
+    type=click.Choice(["w", "h"]),
+    default="w",
+    show_default=True,
+    help="XML edge the annotator drew along the gripper opening (h: swap w/h, turn θ 90°).",
+)
+@click.option(
+    "--out-opening-edge",
+    type=click.Choice(["w", "h"]),
+    default="w",
+    show_default=True,
+    help="XML edge to write the gripper opening along.",
+)
+@click.option(
+    "--bndbox",
+    type=click.Choice(["grasp", "skip"]),
+    default="grasp",
+    show_default=True,
+    help="Axis-aligned <bndbox> objects: read as θ = 0 grasps, or skip them (counted).",
+)
+@click.option(
+    "--cornell-edge",
+    type=click.Choice(["first", "literal"]),
+    default="first",
+    show_default=True,
+    help="Cornell input: first edge = gripper opening (GG-CNN, GR-ConvNet), or the Cornell "
+    "readme's literal reading (first edge = a jaw plate).",
+)
+@strict_option
+@click.option("--overwrite", is_flag=True, help="Replace a non-empty DST.")
+@jobs_option
+@json_option
+@handle_errors
+def convert(
+    src: Path,
+    dst: Path,
+    src_fmt: str | None,
+    dst_fmt: str,
+    images: str,
+    cornell_style: str,
+    naming: str,
+    angle_unit: str,
+    out_angle_unit: str,
+    opening_edge: str,
+    out_opening_edge: str,
+    bndbox: str,
+    cornell_edge: str,
+    strict: bool,
+    overwrite: bool,
+    jobs: int,
+    as_json: bool,
+) -> None:
+    """Convert the dataset at SRC into format --to in the folder DST.
+
+    Reads every annotation file under SRC (recursively), reports every record it had to skip
+    and why, and writes DST atomically: on any error DST is left as it was. SRC is never
+    modified. Exit 0 on success, 1 on data errors (or any skip with --strict), 2 on usage
+    errors.
+
+    Example: graspdata convert labels/ cornell_out/ --to cornell --naming cornell
+    """
+    check_src_dst(src, dst)
+    ropts = converters.ReadOptions(
+        angle_unit=angle_unit,
+        opening_edge=opening_edge,
+        bndbox=bndbox,
+        cornell_edge=cornell_edge,
+    )
+    wopts = converters.WriteOptions(
+        images=images,
+        cornell_style=cornell_style,
+        naming=naming,
+        angle_unit=out_angle_unit,
+        opening_edge=out_opening_edge,
+    )
+    src_fmt = src_fmt or converters.detect(src)
+    ds = converters.read(src, src_fmt, ropts, jobs=jobs)
+    if strict and ds.skips:
+        _report(src, dst, src_fmt, dst_fmt, ds, None, as_json, written=False)
+        raise DataError(f"{ds.n_skipped} record(s) skipped with --strict; nothing written", src)
+    with staged_dir(dst, overwrite=overwrite) as stage:
+        rep = converters.write(ds, stage, dst_fmt, wopts)
+        if strict and rep.skips:
+            _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json, written=False)
+            raise DataError(
+                f"{sum(s.count for s in rep.skips)} grasp(s) not writable as {dst_fmt} with "
+                "--strict; nothing written",
+                src,
+            )
+    _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json, written=True)
+
+
+def _skip_json(s: Skip) -> dict:
+    return {"file": s.file, "line": s.line, "reason": s.reason, "count": s.count}
+
+
+def _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json: bool, written: bool) -> None:
+    skips = list(ds.skips) + (list(rep.skips) if rep else [])
+    out = {
+        "src": str(src),
+        "dst": str(dst),
+        "from": src_fmt,
+        "to": dst_fmt,
+        "samples": len(ds),
+        "grasps_read": ds.n_grasps,
+        "grasps_written": rep.grasps if rep and written else 0,
+        "skipped": sum(s.count for s in skips),
+        "files_written": rep.files if rep and written else 0,
+        "images_written": rep.images if rep and written else 0,
+        "skips": [_skip_json(s) for s in skips],
+        "notes": list(rep.notes) if rep else [],
+        "written": written,
+    }
+    if as_json:
+        echo_json(out)
+        return
+    click.echo(f"graspdata convert: {src} ({src_fmt}) -> {dst} ({dst_fmt})")
+    for key, label in [
+        ("samples", "samples"),
+        ("grasps_read", "grasps read"),
+        ("grasps_written", "grasps written"),
+        ("skipped", "skipped"),
+        ("files_written", "files written"),
+        ("images_written", "images written"),
+    ]:
+        click.echo(f"  {label:<15} {out[key]}")
+    if skips:
+        click.echo("skipped records:")
+        for s in skips:
+            n = f" ({s.count} grasps)" if s.count != 1 else ""
+            click.echo(f"  {s}{n}")
+    for note in out["notes"]:
+        click.echo(f"note: {note}")
+    click.echo(f"wrote {dst}" if written else "nothing written")
