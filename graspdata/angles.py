@@ -128,8 +128,29 @@ def get(name: str) -> Convention:
 
 
 def convert(values, src: str, dst: str) -> np.ndarray:
-    """Angle-only conversion (same edge on both sides; see :func:`box_to` for w/h swaps)."""
-    return get(dst).from_pivot(get(src).to_pivot(values))
+    """Angle-only conversion: the value describes the same edge on both sides.
+
+    Without w and h nothing can be swapped, so ``le90``/``le135`` values assume that edge is
+    the longer one, and ``oc`` values are folded into a half turn [-π/2, π/2) rather than its
+    quarter: values in [0, π/2) there mean "swap w and h" (see :func:`needs_swap`). That keeps
+    every A → B → A round trip the same grasp angle. For boxes use :func:`box_to`.
+    """
+    phi = get(src).to_pivot(values)
+    conv = get(dst)
+    if conv.quarter:
+        half = conv.sign * phi * conv._scale()
+        return _wrap(half, conv.start, 2 * conv.period)
+    return conv.from_pivot(phi)
+
+
+def needs_swap(values, conv: str) -> np.ndarray:
+    """For angle-only ``oc`` values: True where the angle lies outside the quarter range, so the
+    box must swap w and h (and turn a quarter) to be in canonical form."""
+    c = get(conv)
+    v = np.asarray(values, dtype=np.float64)
+    if not c.quarter:
+        return np.zeros(v.shape, dtype=bool)
+    return (v < c.start) | (v >= c.start + c.period)
 
 
 def box_from(src: str, w, h, angle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

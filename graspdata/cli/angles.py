@@ -38,5 +38,12 @@ def angles(src: str | None, dst: str | None, list_: bool, values: tuple[float, .
         raise click.UsageError("--from and --to are required (see --list)")
     if not values:
         raise click.UsageError("give at least one VALUE")
-    for v in A.convert(list(values), src, dst):
+    out = A.convert(list(values), src, dst)
+    for v in out:
         click.echo(repr(float(v)))
+    if A.needs_swap(out, dst).any():
+        click.echo(
+            f"note: values outside {dst}'s quarter range describe the other edge of the box "
+            "(swap w and h); convert boxes with graspdata.angles.box_to",
+            err=True,
+        )
