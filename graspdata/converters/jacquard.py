@@ -1,0 +1,268 @@
+"""Jacquard grasp files: ``<scene>_<object>_grasps.txt``, one grasp a line ``x;y;θ;w;h``.
+
+θ is in degrees, positive clockwise on screen (our sense), ``w`` the opening, ``h`` the jaw;
+the real files use CRLF and repeat (x, y, θ, w) with several jaws. Each file is paired with
+``<id>_RGB.png``, ``<id>_perfect_depth.tiff`` (else ``<id>_stereo_depth.tiff``) and
+``<id>_mask.png`` beside it.
+
+The format cannot store negative grasps, names, scores or non-rectangular quads: the writer
+skips negatives (counted) and writes a quad as its first-edge rectangle (a note). GG-CNN drops
+the last character of every line, so every line written ends with CRLF, the last one too.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import angles
+from ..dataset import Dataset, Sample
+from ..errors import DataError, Skip
+from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
+from ..schema import GraspSet, corners_from_params
+from .base import ReadOptions, WriteOptions, WriteReport, place_file, read_text, walk_files
+
+NAME = "jacquard"
+SUFFIX = "_grasps.txt"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+DEPTH_SUFFIXES = ("_perfect_depth.tiff", "_stereo_depth.tiff")
+# Kept corners further than this (px) from their first-edge rectangle are "not a rectangle".
+RECT_TOL = 1e-6
+_SNIFF_LINES = 5
+
+
+# -- reading ------------------------------------------------------------------------------------
+def find(root: Path) -> list[Path]:
+    """Every ``*_grasps.txt`` under ``root``, recursively, sorted, no backups."""
+    return walk_files(Path(root), f"*{SUFFIX}")
+
+
+def sniff(path: Path) -> bool:
+    """The first non-blank lines each hold five ``;``-separated numbers."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    if head.startswith(b"\xef\xbb\xbf"):
+        head = head[3:]
+    lines = [ln for ln in head.decode("utf-8", "replace").split("\n") if ln.strip()]
+    if len(head) == 4096 and len(lines) > 1:
+        lines = lines[:-1]  # the last one may be cut by the read size
+    lines = lines[:_SNIFF_LINES]
+    if not lines:
+        return False
+    for ln in lines:
+        parts = ln.strip().split(";")
+        if len(parts) != 5:
+            return False
+        try:
+            [float(p) for p in parts]
+        except ValueError:
+            return False
+    return True
+
+
+def png_size(path: Path | None) -> tuple[int, int] | None:
+    """(width, height) from a PNG's IHDR chunk, without decoding; None if not a PNG."""
+    if path is None:
+        return None
+    try:
+        with open(path, "rb") as f:
+            head = f.read(24)
+    except OSError:
+        return None
+    if len(head) < 24 or not head.startswith(PNG_SIGNATURE) or head[12:16] != b"IHDR":
+        return None
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+def _sample_files(path: Path, sid: str) -> tuple[Path | None, Path | None, Path | None]:
+    folder = path.parent
+    image = folder / f"{sid}_RGB.png"
+    mask = folder / f"{sid}_mask.png"
+    depth = next(
+        (folder / f"{sid}{s}" for s in DEPTH_SUFFIXES if (folder / f"{sid}{s}").is_file()), None
+    )
+    return (image if image.is_file() else None, depth, mask if mask.is_file() else None)
+
+
+def _parse_lines(path: Path, text: str) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
+    """(N, 5) values and their 1-based line numbers; a Skip for every bad record."""
+    raw = text.split("\n")
+    numbers = np.array([i + 1 for i, ln in enumerate(raw) if ln.strip()], dtype=np.int64)
+    lines = np.array([raw[i - 1].strip() for i in numbers], dtype=str)
+    if lines.size == 0:
+        raise DataError("no grasp lines", path)
+    skips: list[Skip] = []
+    nfields = np.char.count(lines, ";") + 1
+    good = nfields == 5
+    values = np.full((lines.size, 5), np.nan)
+    if good.any():
+        fields = ";".join(lines[good].tolist()).split(";")
+        try:
+            values[good] = np.asarray(fields, dtype=np.float64).reshape(-1, 5)
+        except ValueError:
+            # Some token is not a number: parse line by line to name the bad ones.
+            for i in np.flatnonzero(good):
+                try:
+                    values[i] = [float(t) for t in lines[i].split(";")]
+                except ValueError:
+                    good[i] = False
+                    skips.append(Skip(str(path), "non-numeric value", int(numbers[i])))
+    for i in np.flatnonzero(nfields != 5):
+        skips.append(
+            Skip(str(path), f"{nfields[i]} fields, expected 5 (x;y;theta;w;h)", int(numbers[i]))
+        )
+    finite = np.isfinite(values).all(axis=1)
+    for i in np.flatnonzero(good & ~finite):
+        skips.append(Skip(str(path), "NaN or infinite value", int(numbers[i])))
+    good &= finite
+    size_ok = (values[:, 3] > 0) & (values[:, 4] > 0)
+    for i in np.flatnonzero(good & ~size_ok):
+        skips.append(Skip(str(path), "non-positive size (w or h <= 0)", int(numbers[i])))
+    good &= size_ok
+    skips.sort(key=lambda s: s.line)
+    return values[good], numbers[good], skips
+
+
+def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], list[Skip]]:
+    """One sample per grasp file; its id is the file name without ``_grasps.txt``."""
+    path = Path(path)
+    text = read_text(path)
+    values, _, skips = _parse_lines(path, text)
+    sid = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem
+    x, y, t, w, h = values.T
+    grasps = GraspSet.from_params(x, y, w, h, np.radians(t))
+    image, depth, mask = _sample_files(path, sid)
+    meta: dict = {}
+    try:
+        rel = path.parent.resolve().relative_to(Path(root).resolve())
+        if rel.parts:
+            meta["jacquard_dir"] = rel.as_posix()
+    except ValueError:
+        pass
+    sample = Sample(
+        id=sid,
+        grasps=grasps,
+        image=image,
+        depth=depth,
+        mask=mask,
+        annotation=path,
+        size=png_size(image),
+        meta=meta,
+    )
+    return [sample], skips
+
+
+# -- writing ------------------------------------------------------------------------------------
+def format_numbers(values: np.ndarray) -> np.ndarray:
+    """Plain decimals rounded to 6 places, trailing zeros trimmed, no exponent, no ``-0``."""
+    v = np.round(np.asarray(values, dtype=np.float64), 6)
+    v = np.where(v == 0, 0.0, v)  # -0.0 → 0.0
+    s = np.char.rstrip(np.char.rstrip(np.char.mod("%.6f", v), "0"), ".")
+    return np.where(s == "-0", "0", s)
+
+
+def _out_base(sample: Sample) -> str:
+    sub = sample.meta.get("jacquard_dir") if "/" not in sample.id else None
+    return f"{sub}/{sample.id}" if sub else sample.id
+
+
+def _is_png(path: Path) -> bool:
+    with open(path, "rb") as f:
+        return f.read(8) == PNG_SIGNATURE
+
+
+def _reencode(src: Path, dst: Path, ext: str) -> None:
+    import cv2
+
+    img = cv2.imread(str(src), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataError("image cannot be decoded", src)
+    ok, buf = cv2.imencode(ext, img)
+    if not ok:
+        raise DataError(f"image cannot be encoded as {ext}", src)
+    atomic_write_bytes(dst, buf.tobytes())
+
+
+def _place(src: Path | None, dst: Path, mode: str, ext: str, notes: set[str]) -> int:
+    """Copy/link ``src`` to ``dst``, re-encoding when ``src`` is not already ``ext``."""
+    if mode == "none" or src is None:
+        return 0
+    src = Path(src)
+    if not src.is_file():
+        raise DataError("image file not found", src)
+    native = _is_png(src) if ext == ".png" else src.suffix.lower() in (".tif", ".tiff")
+    if native:
+        return int(place_file(src, dst, mode))
+    _reencode(src, dst, ext)
+    if mode == "link":
+        notes.add(f"images that are not {ext[1:].upper()} were re-encoded, not linked")
+    return 1
+
+
+def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
+    """``<id>_grasps.txt`` per sample (CRLF, every line ended), images beside it."""
+    rep = WriteReport()
+    notes: set[str] = set()
+    seen: set[Path] = set()
+    empty = 0
+    for s in ds.samples:
+        g = s.grasps
+        src = str(s.annotation or s.id)
+        neg = ~g.label
+        if neg.any():
+            rep.skips.append(
+                Skip(src, "negative grasps: Jacquard stores positives only", count=int(neg.sum()))
+            )
+        finite = np.isfinite(g.corners).all(axis=(1, 2))
+        bad = g.label & ~finite
+        if bad.any():
+            rep.skips.append(Skip(src, "non-finite corners", count=int(bad.sum())))
+        keep = g.label & finite
+        small = keep & ~((g.w > 0) & (g.h > 0))
+        if small.any():
+            rep.skips.append(Skip(src, "zero-size grasps (w or h = 0)", count=int(small.sum())))
+        g = g[keep & ~small]
+        if len(g) == 0:
+            empty += 1
+            continue
+        if (g.name != "").any() or np.isfinite(g.score).any():
+            notes.add("grasp names and scores are not stored in Jacquard files")
+        phi = g.direction
+        rect = corners_from_params(g.x, g.y, g.w, g.h, phi)
+        if (np.abs(rect - g.corners) > RECT_TOL).any():
+            notes.add(
+                "non-rectangular quads were written as their first-edge rectangles "
+                "(centre = corner mean, w = |p1-p0|, h = |p2-p1|)"
+            )
+        deg = angles.convert(phi, "image", "jacquard")
+        cols = [format_numbers(c) for c in (g.x, g.y, deg, g.w, g.h)]
+        lines = cols[0]
+        for c in cols[1:]:
+            lines = np.char.add(np.char.add(lines, ";"), c)
+        base = _out_base(s)
+        dst = safe_join(out, f"{base}{SUFFIX}")
+        if dst in seen:
+            raise DataError(f"two samples would both be written as {base}{SUFFIX}", src)
+        seen.add(dst)
+        atomic_write_text(dst, "\r\n".join(lines.tolist()) + "\r\n", newline="\n")
+        rep.files += 1
+        rep.grasps += len(g)
+        depth_suffix = DEPTH_SUFFIXES[0]
+        if s.depth is not None and Path(s.depth).name.endswith(DEPTH_SUFFIXES[1]):
+            depth_suffix = DEPTH_SUFFIXES[1]  # keep stereo depth named as such
+        rep.images += _place(s.image, safe_join(out, f"{base}_RGB.png"), opts.images, ".png", notes)
+        rep.images += _place(
+            s.depth, safe_join(out, f"{base}{depth_suffix}"), opts.images, ".tiff", notes
+        )
+        rep.images += _place(s.mask, safe_join(out, f"{base}_mask.png"), opts.images, ".png", notes)
+    if empty:
+        notes.add(
+            f"{empty} sample(s) without positive grasps: no file written (Jacquard "
+            "cannot store an empty sample)"
+        )
+    rep.notes.extend(sorted(notes))
+    return rep
