@@ -1,0 +1,287 @@
+"""graspdata's own CSV: ``grasps.csv``, one row a grasp, read and written with pandas.
+
+Columns: sample, image, x, y, w, h, theta (radians, [0, π)), label (positive / negative),
+name, score (empty = none), then the kept corners x0, y0, … y3. Floats are written as Python's
+shortest round-trip repr, so a file reads back to the same bits. A sample without grasps is one
+row with its sample and image and empty geometry. ``image`` is relative to the CSV's folder
+(or absolute). Depth and mask paths and image sizes are not stored.
+
+Reading takes any CSV whose header has at least sample, x, y, w, h, theta: corners come from
+the 8 corner values when all are present, else from the five parameters; when both are
+present they must agree (1e-6), and the file's parameters are then kept as written.
+"""
+
+from __future__ import annotations
+
+import csv as _csv
+import io
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..dataset import CORNER_COLUMNS, GRASP_COLUMNS, Dataset, Sample
+from ..errors import DataError, Skip
+from ..outputs import atomic_write_text, safe_join
+from ..schema import GraspSet, params_from_corners, wrap_pi
+from .base import ReadOptions, WriteOptions, WriteReport, place_file, walk_files
+
+NAME = "csv"
+FILENAME = "grasps.csv"
+IMAGES_DIR = "images"
+REQUIRED = ("sample", "x", "y", "w", "h", "theta")
+PARAMS = ("x", "y", "w", "h", "theta")
+COLUMNS = [*GRASP_COLUMNS, *CORNER_COLUMNS]
+# Corners and parameters that disagree by more than this are a bad row (px, and rad for θ).
+AGREE_TOL = 1e-6
+_LABELS = {"positive": True, "negative": False, "": True}
+
+
+# -- detection ----------------------------------------------------------------------------------
+def _header(path: Path) -> list[str] | None:
+    try:
+        with open(path, "rb") as f:
+            head = f.read(65536)
+    except OSError:
+        return None
+    if head.startswith(b"\xef\xbb\xbf"):
+        head = head[3:]
+    text = head.decode("utf-8", "replace")
+    try:
+        row = next(_csv.reader(io.StringIO(text)), None)
+    except _csv.Error:
+        return None
+    return None if row is None else [c.strip() for c in row]
+
+
+def sniff(path: Path) -> bool:
+    """The header names at least sample, x, y, w, h, theta (so Cornell's mapping.csv is not
+    taken for this format)."""
+    cols = _header(path)
+    return cols is not None and set(REQUIRED) <= set(cols)
+
+
+def find(root: Path) -> list[Path]:
+    """Every ``*.csv`` under ``root`` whose header has this format's columns."""
+    return [p for p in walk_files(Path(root), "*.csv") if sniff(p)]
+
+
+# -- reading ------------------------------------------------------------------------------------
+def _floats(col: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Strings → float64 (exact, Python's parser) and a mask of tokens that are not numbers.
+    Empty cells are NaN, not errors."""
+    s = np.where(col == "", "nan", col).astype(str)
+    try:
+        return np.asarray(s, dtype=np.float64), np.zeros(s.shape, dtype=bool)
+    except ValueError:
+        out = np.full(s.shape, np.nan)
+        bad = np.zeros(s.shape, dtype=bool)
+        for i, t in enumerate(s):  # only on the error path: find which cells are bad
+            try:
+                out[i] = float(t)
+            except ValueError:
+                bad[i] = True
+        return out, bad
+
+
+def _row_lines(path: Path, n: int) -> np.ndarray:
+    """1-based line where each data row starts (header = line 1), counting quoted newlines and
+    leaving out the blank lines that pandas skips. Used only to report skips."""
+    lines = np.arange(n, dtype=np.int64) + 2
+    with open(path, encoding="utf-8-sig", newline="") as f:
+        reader = _csv.reader(f)
+        start = 1
+        rows: list[int] = []
+        for row in reader:
+            if row and any(c != "" for c in row) or len(row) > 1:
+                rows.append(start)
+            start = reader.line_num + 1
+    rows = rows[1:]  # the header
+    m = min(len(rows), n)
+    lines[:m] = rows[:m]
+    return lines
+
+
+def _read_frame(path: Path):
+    import pandas as pd
+
+    try:
+        return pd.read_csv(
+            path, dtype=str, keep_default_na=False, na_filter=False, encoding="utf-8-sig"
+        )
+    except pd.errors.EmptyDataError:
+        raise DataError("empty file", path) from None
+    except UnicodeDecodeError as e:
+        raise DataError(f"not UTF-8 text (byte {e.start})", path) from None
+    except pd.errors.ParserError as e:
+        raise DataError(f"malformed CSV: {e}", path) from None
+
+
+def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], list[Skip]]:
+    """Rows grouped by sample in order of first appearance; a Skip (with its line) for every
+    invalid row: non-numeric or missing geometry, non-positive size, corners that disagree
+    with the parameters, an unknown label, a non-numeric score, an empty sample id."""
+    import pandas as pd
+
+    path = Path(path)
+    df = _read_frame(path)
+    df.columns = [str(c).strip() for c in df.columns]
+    missing = [c for c in REQUIRED if c not in df.columns]
+    if missing:
+        raise DataError(f"missing column(s): {', '.join(missing)}", path)
+    n = len(df)
+
+    def col(name: str) -> np.ndarray:
+        if name not in df.columns:
+            return np.full(n, "", dtype=object)
+        return df[name].to_numpy(dtype=object)
+
+    reasons = np.full(n, "", dtype=object)
+
+    def flag(mask: np.ndarray, reason: str) -> None:
+        reasons[mask & (reasons == "")] = reason
+
+    sample = col("sample")
+    flag(sample == "", "empty sample id")
+    geo_names = [*PARAMS, *(c for c in CORNER_COLUMNS if c in df.columns)]
+    raw = {c: col(c) for c in geo_names}
+    blank = np.logical_and.reduce([raw[c] == "" for c in geo_names])
+    label_raw = np.char.lower(np.char.strip(col("label").astype(str)))
+    marker = blank & (label_raw == "")  # a sample without grasps
+    vals = {}
+    for c in geo_names:
+        vals[c], bad = _floats(raw[c])
+        flag(bad & ~marker, f"non-numeric value in column {c}")
+    p = np.stack([vals[c] for c in PARAMS], axis=1)
+    have_params = np.isfinite(p).all(axis=1)
+    if all(c in vals for c in CORNER_COLUMNS):
+        cor = np.stack([vals[c] for c in CORNER_COLUMNS], axis=1).reshape(n, 4, 2)
+        have_corners = np.isfinite(cor).all(axis=(1, 2))
+    else:
+        cor = np.full((n, 4, 2), np.nan)
+        have_corners = np.zeros(n, dtype=bool)
+    flag(~marker & ~have_params & ~have_corners, "missing, NaN or infinite geometry")
+    # Corners where complete, else the five parameters; the file's parameters kept where
+    # they agree with the corners.
+    from_p = GraspSet.from_params(*p.T)
+    cx, cy, cw, ch, ct = params_from_corners(np.where(have_corners[:, None, None], cor, 0.0))
+    both = have_corners & have_params
+    scale = np.maximum(1.0, np.abs(p[:, :4]))
+    dev = np.abs(np.stack([cx, cy, cw, ch], axis=1) - p[:, :4]) / scale
+    dth = np.abs(wrap_pi(ct - p[:, 4] + np.pi / 2) - np.pi / 2)
+    flag(
+        both & ((dev > AGREE_TOL).any(axis=1) | (dth > AGREE_TOL)),
+        "corners disagree with x, y, w, h, theta",
+    )
+    corners = np.where(have_corners[:, None, None], cor, from_p.corners)
+    x = np.where(have_params, p[:, 0], cx)
+    y = np.where(have_params, p[:, 1], cy)
+    w = np.where(have_params, p[:, 2], cw)
+    h = np.where(have_params, p[:, 3], ch)
+    theta = wrap_pi(np.where(have_params, p[:, 4], ct))
+    flag(~marker & ~((w > 0) & (h > 0)), "non-positive size (w or h <= 0)")
+    known = np.isin(label_raw, list(_LABELS))
+    flag(~known, "unknown label (expected positive or negative)")
+    label = label_raw != "negative"
+    score, bad_score = _floats(col("score"))
+    flag(bad_score, "non-numeric score")
+    name = col("name")
+    image = col("image")
+
+    folder = path.parent
+    samples: list[Sample] = []
+    codes, uniques = pd.factorize(np.where(sample == "", None, sample), use_na_sentinel=True)
+    order = np.argsort(codes, kind="stable")
+    bounds = np.searchsorted(codes[order], np.arange(len(uniques) + 1))
+    groups = [order[bounds[k] : bounds[k + 1]] for k in range(len(uniques))]
+    first_image = []
+    for rows in groups:
+        named = rows[image[rows] != ""]
+        img = image[named[0]] if named.size else ""
+        first_image.append(img)
+        flag_rows = rows[(image[rows] != "") & (image[rows] != img)]
+        reasons[flag_rows[reasons[flag_rows] == ""]] = "image differs from the sample's first row"
+    grasp_row = (reasons == "") & ~marker
+    for sid, rows, img in zip(uniques, groups, first_image, strict=True):
+        r = rows[grasp_row[rows]]
+        g = GraspSet(
+            corners=corners[r],
+            x=x[r],
+            y=y[r],
+            w=w[r],
+            h=h[r],
+            theta=theta[r],
+            label=label[r],
+            name=name[r],
+            score=score[r],
+            sample=np.full(r.size, "", dtype=object),
+        )
+        img_path = None
+        if img:
+            img_path = Path(img) if os.path.isabs(img) else folder / img
+        samples.append(
+            Sample(id=str(sid), grasps=g, image=img_path, annotation=path, size=_png_size(img_path))
+        )
+    skips: list[Skip] = []
+    bad_rows = np.flatnonzero(reasons != "")
+    if bad_rows.size:
+        lines = _row_lines(path, n)
+        skips = [Skip(str(path), str(reasons[i]), int(lines[i])) for i in bad_rows]
+    return samples, skips
+
+
+def _png_size(path: Path | None) -> tuple[int, int] | None:
+    from .jacquard import png_size
+
+    return png_size(path)
+
+
+# -- writing ------------------------------------------------------------------------------------
+def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
+    """``grasps.csv`` in ``out``; with images copy/link the images go under ``images/`` and
+    the ``image`` column is relative to ``out``, with none it is the original (absolute) path."""
+    import pandas as pd
+
+    rep = WriteReport()
+    kept: list[Sample] = []
+    for s in ds.samples:
+        if s.id == "":
+            rep.skips.append(
+                Skip(
+                    str(s.annotation or ""), "empty sample id cannot be stored", count=len(s.grasps)
+                )
+            )
+            continue
+        kept.append(s)
+    images = []
+    for s in kept:
+        if s.image is None:
+            images.append("")
+        elif opts.images == "none":
+            images.append(os.path.abspath(s.image))
+        else:
+            rel = f"{IMAGES_DIR}/{s.id}{Path(s.image).suffix}"
+            rep.images += int(place_file(Path(s.image), safe_join(out, rel), opts.images))
+            images.append(rel)
+    if any(s.depth is not None or s.mask is not None for s in kept):
+        rep.notes.append("depth and mask images are not stored in the CSV format")
+    sub = Dataset(samples=kept)
+    df = sub.to_dataframe()
+    counts = np.array([len(s.grasps) for s in kept], dtype=np.int64)
+    df["image"] = np.repeat(np.array(images, dtype=object), counts) if kept else []
+    df["_order"] = np.repeat(np.arange(len(kept)), counts)
+    empty = np.flatnonzero(counts == 0)
+    if empty.size:
+        blank = pd.DataFrame({c: [np.nan] * empty.size for c in COLUMNS})
+        blank["sample"] = [kept[i].id for i in empty]
+        blank["image"] = [images[i] for i in empty]
+        blank["label"] = ""
+        blank["name"] = ""
+        blank["_order"] = empty
+        df = pd.concat([df, blank], ignore_index=True)
+    df = df.sort_values("_order", kind="stable")[COLUMNS]
+    text = df.to_csv(index=False, lineterminator="\n", na_rep="")
+    atomic_write_text(safe_join(out, FILENAME), text)
+    rep.files = 1
+    rep.grasps = int(counts.sum())
+    return rep
