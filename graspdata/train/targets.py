@@ -1,0 +1,109 @@
+"""Training targets for one image, in numpy: Gaussian centre heatmap, and the offset, size and
+angle to regress at each centre cell.
+
+Coordinates: a grasp centre (x, y) in input pixels lies in output cell (⌊x/s⌋, ⌊y/s⌋) with
+offset (x/s − ⌊x/s⌋, y/s − ⌊y/s⌋); sizes are w/s, h/s (s = stride 4); the angle target is θ
+(``theta``) or (cos 2θ, sin 2θ) (``sincos``). One grasp per cell: when several positive grasps
+fall in the same cell (Jacquard repeats a grasp with several jaw sizes) the first one is kept.
+Negative grasps are not targets. Centres outside the map are dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..schema import GraspSet
+
+
+@dataclass(frozen=True)
+class TargetConfig:
+    stride: int = 4
+    max_objects: int = 256
+    min_overlap: float = 0.7
+    min_radius: int = 1
+    angle_encoding: str = "theta"
+
+
+def gaussian_radius(w: np.ndarray, h: np.ndarray, min_overlap: float = 0.7) -> np.ndarray:
+    """Largest corner shift r keeping IoU ≥ ``min_overlap`` with the (w, h) box, over CornerNet's
+    three cases, with the quadratics solved exactly (smaller root):
+
+    - both corners shifted diagonally by r: (w−r)(h−r)(1+o) ≥ 2o·wh
+      → r² − (w+h)r + wh(1−o)/(1+o) ≥ 0;
+    - box shrunk by r each side: (w−2r)(h−2r) ≥ o·wh → 4r² − 2(w+h)r + (1−o)wh ≥ 0;
+    - box grown by r each side: wh ≥ o(w+2r)(h+2r) → 4o·r² + 2o(w+h)r − (1−o)wh ≤ 0.
+    """
+    w, h, o = np.asarray(w, np.float64), np.asarray(h, np.float64), min_overlap
+    s = w + h
+    r1 = (s - np.sqrt(np.maximum(s**2 - 4 * w * h * (1 - o) / (1 + o), 0))) / 2
+    r2 = (2 * s - np.sqrt(np.maximum(4 * s**2 - 16 * (1 - o) * w * h, 0))) / 8
+    r3 = (-2 * o * s + np.sqrt(4 * o**2 * s**2 + 16 * o * (1 - o) * w * h)) / (8 * o)
+    return np.minimum(np.minimum(r1, r2), r3)
+
+
+def draw_gaussians(hm: np.ndarray, cx: np.ndarray, cy: np.ndarray, radius: np.ndarray) -> None:
+    """Splat exp(−d²/2σ²), σ = (2r+1)/6, at integer centres into ``hm`` (H, W), keeping the max
+    where they overlap. Vectorised over grasps with one window of the largest diameter."""
+    if len(cx) == 0:
+        return
+    H, W = hm.shape
+    rmax = int(radius.max())
+    d = np.arange(-rmax, rmax + 1)
+    dy, dx = np.meshgrid(d, d, indexing="ij")  # (D, D)
+    sigma = (2 * radius + 1) / 6.0
+    val = np.exp(-(dx[None] ** 2 + dy[None] ** 2) / (2 * sigma[:, None, None] ** 2))
+    r = radius[:, None, None]
+    inside = (np.abs(dx[None]) <= r) & (np.abs(dy[None]) <= r)
+    px = cx[:, None, None] + dx[None]
+    py = cy[:, None, None] + dy[None]
+    ok = inside & (px >= 0) & (px < W) & (py >= 0) & (py < H)
+    np.maximum.at(hm, (py[ok], px[ok]), val[ok].astype(hm.dtype))
+
+
+def encode_angle(theta: np.ndarray, encoding: str) -> np.ndarray:
+    theta = np.asarray(theta, np.float64)
+    if encoding == "theta":
+        return theta[:, None]
+    return np.stack([np.cos(2 * theta), np.sin(2 * theta)], axis=1)
+
+
+def build_targets(grasps: GraspSet, out_size: tuple[int, int], cfg: TargetConfig) -> dict:
+    """Targets for grasps in input pixels. ``out_size`` = (W, H) of the output map.
+
+    Returns numpy arrays: ``hm`` (1, H, W) float32, ``ind`` (K,) int64 (y·W + x), ``mask`` (K,)
+    float32, ``off`` (K, 2), ``size`` (K, 2), ``angle`` (K, 1|2) float32.
+    """
+    Wo, Ho = out_size
+    K, s = cfg.max_objects, cfg.stride
+    g = grasps[grasps.label] if len(grasps) else grasps
+    cx, cy = g.x / s, g.y / s
+    ix, iy = np.floor(cx).astype(np.int64), np.floor(cy).astype(np.int64)
+    keep = (ix >= 0) & (ix < Wo) & (iy >= 0) & (iy < Ho) & (g.w > 0) & (g.h > 0)
+    cell = iy * Wo + ix
+    first = np.zeros(len(g), bool)
+    if keep.any():
+        _, pos = np.unique(cell[keep], return_index=True)
+        first[np.flatnonzero(keep)[np.sort(pos)]] = True
+    sel = np.flatnonzero(first)[:K]
+    n = len(sel)
+    w, h = g.w[sel] / s, g.h[sel] / s
+    radius = np.maximum(np.floor(gaussian_radius(w, h, cfg.min_overlap)), cfg.min_radius)
+    hm = np.zeros((Ho, Wo), np.float32)
+    draw_gaussians(hm, ix[sel], iy[sel], radius.astype(np.int64))
+    a = 1 if cfg.angle_encoding == "theta" else 2
+    t = {
+        "hm": hm[None],
+        "ind": np.zeros(K, np.int64),
+        "mask": np.zeros(K, np.float32),
+        "off": np.zeros((K, 2), np.float32),
+        "size": np.zeros((K, 2), np.float32),
+        "angle": np.zeros((K, a), np.float32),
+    }
+    t["ind"][:n] = cell[sel]
+    t["mask"][:n] = 1
+    t["off"][:n] = np.stack([cx[sel] - ix[sel], cy[sel] - iy[sel]], axis=1)
+    t["size"][:n] = np.stack([w, h], axis=1)
+    t["angle"][:n] = encode_angle(g.theta[sel], cfg.angle_encoding)
+    return t
