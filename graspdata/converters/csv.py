@@ -280,7 +280,13 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
         blank["_order"] = empty
         df = pd.concat([df, blank], ignore_index=True)
     df = df.sort_values("_order", kind="stable")[COLUMNS]
-    text = df.to_csv(index=False, lineterminator="\n", na_rep="")
+    # The csv module does not quote a lone "\r" when lines end with "\n"; quote every text
+    # field then, or a reader would take it for a line end.
+    has_cr = any(
+        df[c].astype(str).str.contains("\r", regex=False).any() for c in ("sample", "image", "name")
+    )
+    quoting = _csv.QUOTE_NONNUMERIC if has_cr else _csv.QUOTE_MINIMAL
+    text = df.to_csv(index=False, lineterminator="\n", na_rep="", quoting=quoting)
     atomic_write_text(safe_join(out, FILENAME), text)
     rep.files = 1
     rep.grasps = int(counts.sum())
