@@ -1,0 +1,479 @@
+"""The rectangle metric: rotated-rectangle Jaccard index, angle difference, per-image scoring.
+
+Rectangles are (N, 4, 2) corner arrays, (x, y) = (column, row) in pixels, or GraspSets (whose
+``rect_corners``, the exact rectangles of the five parameters, are used). Two IoU modes:
+
+- ``exact``: polygon IoU, each pair's intersection clipped (Sutherland–Hodgman against the four
+  half-planes of the other rectangle) and measured with the shoelace formula, all in numpy.
+  Needs convex quadrilaterals (every rectangle is one); zero-area ones give IoU 0.
+- ``raster``: the GG-CNN / GR-ConvNet count. A polygon covers the integer lattice points
+  (row = y, col = x) inside or on it, with row ≥ 0 and col ≥ 0 (scikit-image ≥ 0.18
+  ``draw.polygon`` on a canvas that starts at 0). IoU = shared points / points of either. Lattice
+  points on segments count too, so a zero-area grasp covers points here, as it does there. Points
+  within rounding error (~1e-12 px) of an edge may be decided otherwise than scikit-image does.
+
+The match rule (DESIGN §4): a predicted grasp is correct when some positive ground truth has an
+angle difference (mod π) ≤ ``angle`` (inclusive, ``ANGLE_TOL`` of slack for values given in
+radians) and IoU > ``iou`` (strict).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import DataError
+from .schema import GraspSet
+
+IOU_THRESHOLD = 0.25
+ANGLE_THRESHOLD = np.pi / 6  # 30°
+ANGLE_TOL = 1e-9  # rad: 30° converted to radians still passes as "≤ 30°"
+TABLE_THRESHOLDS = (0.25, 0.30, 0.35, 0.40, 0.45, 0.50)
+IOU_MODES = ("exact", "raster")
+GT_CORNERS = ("rect", "kept", "kept-rounded")
+_CHUNK = 8192  # pairs per vectorised block: temporaries stay in cache (measured: 4k-16k best)
+_RASTER_CHUNK = 512  # pairs per block in raster mode (one row per pixel row each)
+
+
+# -- helpers ---------------------------------------------------------------------------------
+def _corners(a) -> np.ndarray:
+    if isinstance(a, GraspSet):
+        return a.rect_corners
+    c = np.asarray(a, dtype=np.float64)
+    if c.ndim == 2 and c.shape == (4, 2):
+        c = c[None]
+    if c.ndim != 3 or c.shape[1:] != (4, 2):
+        raise ValueError(f"expected (N, 4, 2) corners, got shape {c.shape}")
+    if not np.isfinite(c).all():
+        raise ValueError("corners contain NaN or infinite values")
+    return c
+
+
+def _signed_area(c: np.ndarray) -> np.ndarray:
+    """Shoelace area of (N, K, 2) polygons, positive for x→y turning (clockwise on screen)."""
+    x, y = c[..., 0], c[..., 1]
+    return 0.5 * (x * np.roll(y, -1, axis=-1) - np.roll(x, -1, axis=-1) * y).sum(axis=-1)
+
+
+def polygon_area(corners) -> np.ndarray:
+    """Area of each (convex or simple) quadrilateral, whatever its winding."""
+    return np.abs(_signed_area(_corners(corners)))
+
+
+def _bounding_circles(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    centre = c.mean(axis=1)
+    radius = np.sqrt(((c - centre[:, None]) ** 2).sum(axis=-1).max(axis=1))
+    return centre, radius
+
+
+def _divide(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """num / den, 0 where den == 0 (no warning)."""
+    out = np.zeros(np.broadcast(num, den).shape)
+    np.divide(num, den, out=out, where=den > 0)
+    return out
+
+
+# -- angles ----------------------------------------------------------------------------------
+def angle_diff(a, b) -> np.ndarray:
+    """Difference of grasp angles (radians) modulo π, in [0, π/2]: 179° vs 1° is 2°."""
+    d = np.mod(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64), np.pi)
+    return np.minimum(d, np.pi - d)
+
+
+# -- exact IoU -------------------------------------------------------------------------------
+def _intersection_area(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Area of a ∩ b for (n, 4, 2) convex quads: a clipped by b's four edges.
+
+    The clipped polygon lives in (n, W) coordinate arrays whose first ``count`` slots hold its
+    vertices in order; the slots after them repeat the first vertex, so each row is a closed
+    polygon with zero-length edges that neither cross a clip line nor add area.
+    """
+    n = a.shape[0]
+    origin = a.mean(axis=1, keepdims=True)  # local coordinates: fewer digits lost
+    px, py = a[..., 0] - origin[..., 0], a[..., 1] - origin[..., 1]
+    bx, by = b[..., 0] - origin[..., 0], b[..., 1] - origin[..., 1]
+    orient = np.sign(_signed_area(b))[:, None]
+    count = np.full((n, 1), 4)
+    for k in range(4):
+        ex, ey = bx[:, k, None], by[:, k, None]
+        dx = (bx[:, (k + 1) % 4, None] - ex) * orient
+        dy = (by[:, (k + 1) % 4, None] - ey) * orient
+        width = px.shape[1]
+        # signed distance (times |d|) of every vertex to the clip line; ≥ 0 is inside
+        s = dx * (py - ey) - dy * (px - ex)
+        sn = np.roll(s, -1, axis=1)
+        inside = s >= 0
+        keep = inside & (np.arange(width)[None, :] < count)
+        cross = inside != (sn >= 0)  # never on a zero-length edge: both ends alike
+        t = s / np.where(cross, s - sn, 1.0)  # s - sn ≠ 0 where it crosses
+        ix = px + t * (np.roll(px, -1, axis=1) - px)
+        iy = py + t * (np.roll(py, -1, axis=1) - py)
+        # output order: vertex i (if inside), then the crossing on edge i → i+1
+        m = keep.astype(np.int64) + cross
+        incl = np.cumsum(m, axis=1)
+        pos_v = incl - m
+        count = incl[:, -1:]
+        wn = max(int(count.max(initial=0)), 1)
+        base = np.arange(n)[:, None] * wn
+        fv = (base + pos_v)[keep]
+        fc = (base + pos_v + keep)[cross]
+        ox, oy = np.zeros(n * wn), np.zeros(n * wn)
+        ox[fv], oy[fv] = px[keep], py[keep]
+        ox[fc], oy[fc] = ix[cross], iy[cross]
+        ox, oy = ox.reshape(n, wn), oy.reshape(n, wn)
+        pad = np.arange(wn)[None, :] >= count
+        px = np.where(pad, ox[:, :1], ox)
+        py = np.where(pad, oy[:, :1], oy)
+    terms = px * np.roll(py, -1, axis=1) - np.roll(px, -1, axis=1) * py
+    return 0.5 * np.abs(terms.sum(axis=1))
+
+
+def _exact_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    n = a.shape[0]
+    out = np.zeros(n)
+    if n == 0:
+        return out
+    area_a, area_b = np.abs(_signed_area(a)), np.abs(_signed_area(b))
+    ca, ra = _bounding_circles(a)
+    cb, rb = _bounding_circles(b)
+    near = ((ca - cb) ** 2).sum(axis=1) <= (ra + rb) ** 2
+    todo = np.flatnonzero(near & (area_a > 0) & (area_b > 0))
+    for s in range(0, todo.size, _CHUNK):
+        i = todo[s : s + _CHUNK]
+        inter = _intersection_area(a[i], b[i])
+        # clipping error can leave inter a hair above min(area): keep IoU within [0, 1]
+        inter = np.minimum(inter, np.minimum(area_a[i], area_b[i]))
+        out[i] = _divide(inter, area_a[i] + area_b[i] - inter)
+    return out
+
+
+# -- raster IoU ------------------------------------------------------------------------------
+def _halfplanes(c: np.ndarray) -> np.ndarray:
+    """(n, 4, 3) rows (A, B, C) of a convex quad: a point is inside or on it ⇔ A·x + B·y ≤ C
+    for all four. A zero-area quad (a segment or a point) is taken with either winding: its
+    two opposite edges then pin the points to its line, the bounding box does the rest."""
+    orient = np.sign(_signed_area(c))
+    orient = np.where(orient == 0, 1.0, orient)[:, None]
+    q = np.roll(c, -1, axis=1)
+    dx = (q[..., 0] - c[..., 0]) * orient
+    dy = (q[..., 1] - c[..., 1]) * orient
+    return np.stack([dy, -dx, dy * c[..., 0] - dx * c[..., 1]], axis=-1)
+
+
+def _lattice_count(
+    hp: np.ndarray, xlo: np.ndarray, xhi: np.ndarray, ylo: np.ndarray, yhi: np.ndarray
+) -> np.ndarray:
+    """Lattice points (col, row) with xlo ≤ col ≤ xhi and ylo ≤ row ≤ yhi (integers, bounds
+    already clipped at 0) satisfying every half-plane of ``hp`` (n, K, 3)."""
+    n = ylo.shape[0]
+    total = np.zeros(n, dtype=np.int64)
+    span = np.maximum(yhi - ylo + 1, 0).astype(np.int64)
+    step = _RASTER_CHUNK
+    for s in range(0, n, step):
+        sl = slice(s, s + step)
+        width = int(span[sl].max(initial=0))
+        if width == 0:
+            continue
+        rows = ylo[sl, None] + np.arange(width)[None, :]
+        lo = np.broadcast_to(xlo[sl, None], rows.shape)
+        hi = np.broadcast_to(xhi[sl, None], rows.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for k in range(hp.shape[1]):
+                a, b, c = hp[sl, k, 0, None], hp[sl, k, 1, None], hp[sl, k, 2, None]
+                bound = (c - b * rows) / a  # A = 0: ±inf or NaN, masked out below
+                lo = np.maximum(lo, np.where(a < 0, bound, -np.inf))
+                hi = np.minimum(hi, np.where(a > 0, bound, np.inf))
+                # a horizontal edge (A = 0) cuts whole rows: B·row ≤ C or nothing
+                hi = np.where((a == 0) & (b * rows > c), -np.inf, hi)
+            k = np.floor(hi) - np.ceil(lo) + 1
+        live = np.arange(width)[None, :] < span[sl, None]
+        total[sl] = np.where(live & (k > 0), k, 0).sum(axis=1).astype(np.int64)
+    return total
+
+
+def _boxes(c: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Lattice bounding box of each quad, clipped at 0 (the canvas origin): xlo, xhi, ylo, yhi."""
+    lo, hi = c.min(axis=1), c.max(axis=1)
+    lo = np.maximum(np.ceil(lo), 0.0)
+    hi = np.floor(hi)
+    return lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]
+
+
+def lattice_points(corners) -> np.ndarray:
+    """Number of lattice points (row ≥ 0, col ≥ 0) inside or on each convex quadrilateral."""
+    c = _corners(corners)
+    return _lattice_count(_halfplanes(c), *_boxes(c))
+
+
+def _raster_pairs(a: np.ndarray, b: np.ndarray, na=None, nb=None) -> np.ndarray:
+    out = np.zeros(a.shape[0])
+    if a.shape[0] == 0:
+        return out
+    na = lattice_points(a) if na is None else na
+    nb = lattice_points(b) if nb is None else nb
+    ba, bb = _boxes(a), _boxes(b)
+    xlo, ylo = np.maximum(ba[0], bb[0]), np.maximum(ba[2], bb[2])
+    xhi, yhi = np.minimum(ba[1], bb[1]), np.minimum(ba[3], bb[3])
+    i = np.flatnonzero((xlo <= xhi) & (ylo <= yhi) & (na > 0) & (nb > 0))
+    hp = np.concatenate([_halfplanes(a[i]), _halfplanes(b[i])], axis=1)
+    inter = _lattice_count(hp, xlo[i], xhi[i], ylo[i], yhi[i])
+    out[i] = _divide(inter.astype(float), (na[i] + nb[i] - inter).astype(float))
+    return out
+
+
+# -- public IoU ------------------------------------------------------------------------------
+def _check_mode(mode: str) -> None:
+    if mode not in IOU_MODES:
+        raise ValueError(f"unknown iou_mode {mode!r}; known: {', '.join(IOU_MODES)}")
+
+
+def iou(a, b, mode: str = "exact") -> np.ndarray:
+    """Element-wise Jaccard index of N pairs: a[i] against b[i] (GraspSets or (N, 4, 2))."""
+    _check_mode(mode)
+    ca, cb = _corners(a), _corners(b)
+    if ca.shape != cb.shape:
+        raise ValueError(f"iou needs as many rectangles on both sides ({len(ca)} vs {len(cb)})")
+    return _exact_pairs(ca, cb) if mode == "exact" else _raster_pairs(ca, cb)
+
+
+def iou_matrix(a, b, mode: str = "exact") -> np.ndarray:
+    """Pairwise Jaccard index, (N, M). Only pairs whose bounding circles (exact) or lattice
+    bounding boxes (raster) meet are computed; the others are 0 at no cost."""
+    _check_mode(mode)
+    ca, cb = _corners(a), _corners(b)
+    out = np.zeros((ca.shape[0], cb.shape[0]))
+    if out.size == 0:
+        return out
+    if mode == "exact":
+        pa, ra = _bounding_circles(ca)
+        pb, rb = _bounding_circles(cb)
+        d2 = ((pa[:, None] - pb[None]) ** 2).sum(axis=-1)
+        i, j = np.nonzero(d2 <= (ra[:, None] + rb[None]) ** 2)
+        out[i, j] = _exact_pairs(ca[i], cb[j])
+    else:
+        na, nb = lattice_points(ca), lattice_points(cb)
+        lo_a, hi_a = ca.min(axis=1), ca.max(axis=1)
+        lo_b, hi_b = cb.min(axis=1), cb.max(axis=1)
+        meet = (np.maximum(lo_a[:, None], lo_b[None]) <= np.minimum(hi_a[:, None], hi_b[None])).all(
+            axis=-1
+        )
+        i, j = np.nonzero(meet)
+        out[i, j] = _raster_pairs(ca[i], cb[j], na[i], nb[j])
+    return out
+
+
+def matches(
+    pred: GraspSet,
+    gt: GraspSet,
+    iou_threshold: float = IOU_THRESHOLD,
+    angle_threshold: float = ANGLE_THRESHOLD,
+    mode: str = "exact",
+) -> np.ndarray:
+    """(N,) bool: whether each predicted grasp matches some positive grasp of ``gt``."""
+    pos = gt.positives()
+    if len(pred) == 0 or len(pos) == 0:
+        return np.zeros(len(pred), dtype=bool)
+    ok = angle_diff(pred.theta[:, None], pos.theta[None]) <= angle_threshold + ANGLE_TOL
+    return (ok & (iou_matrix(pred, pos, mode) > iou_threshold)).any(axis=1)
+
+
+# -- scoring ---------------------------------------------------------------------------------
+@dataclass
+class ScoreReport:
+    """Per-image results (arrays in ground-truth order) and the rule that produced them.
+
+    ``top1_iou`` is the best IoU of the top-ranked prediction against any positive ground
+    truth (any angle) and ``top1_angle_error`` its angle difference to that ground truth
+    (ties, e.g. no overlap at all, go to the nearest centre); NaN where there is no prediction
+    or no positive ground truth. ``match_iou`` is the best IoU among angle-matching pairs of
+    the top-k predictions (0 when none), so "correct at threshold t" is ``match_iou > t``.
+    ``first_correct`` is the 1-based rank of the first correct prediction, 0 when none.
+    """
+
+    ids: list[str]
+    n_gt: np.ndarray
+    n_pred: np.ndarray
+    correct: np.ndarray
+    top1_iou: np.ndarray
+    top1_angle_error: np.ndarray
+    match_iou: np.ndarray
+    first_correct: np.ndarray
+    iou_threshold: float
+    angle_threshold: float
+    top_k: int | None
+    iou_mode: str
+    gt_corners: str = "rect"
+    table_thresholds: tuple[float, ...] = TABLE_THRESHOLDS
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def images(self) -> int:
+        return len(self.ids)
+
+    @property
+    def n_correct(self) -> int:
+        return int(self.correct.sum())
+
+    @property
+    def accuracy(self) -> float:
+        return self.n_correct / self.images if self.images else float("nan")
+
+    @property
+    def missing(self) -> list[str]:
+        """Ground-truth images without any prediction (each counted as a failure)."""
+        return [i for i, n in zip(self.ids, self.n_pred, strict=True) if n == 0]
+
+    @property
+    def no_positive(self) -> list[str]:
+        """Ground-truth images without a positive grasp (they cannot be correct)."""
+        return [i for i, n in zip(self.ids, self.n_gt, strict=True) if n == 0]
+
+    def accuracy_at(self, thresholds: Sequence[float] | None = None) -> dict[float, float]:
+        """Accuracy at other IoU thresholds (same angle rule and top-k)."""
+        ts = self.table_thresholds if thresholds is None else thresholds
+        if not self.images:
+            return {float(t): float("nan") for t in ts}
+        return {float(t): float((self.match_iou > t).mean()) for t in ts}
+
+    def mean_top1_iou(self) -> float:
+        v = self.top1_iou[np.isfinite(self.top1_iou)]
+        return float(v.mean()) if v.size else float("nan")
+
+    def mean_top1_angle_error(self) -> float:
+        """Radians."""
+        v = self.top1_angle_error[np.isfinite(self.top1_angle_error)]
+        return float(v.mean()) if v.size else float("nan")
+
+
+def rank_order(score: np.ndarray) -> np.ndarray:
+    """Indices from best to worst: higher score first, NaN scores last, ties in file order."""
+    s = np.asarray(score, dtype=np.float64)
+    return np.argsort(np.where(np.isnan(s), np.inf, -s), kind="stable")
+
+
+def _gt_corners(g: GraspSet, how: str) -> np.ndarray:
+    if how == "rect":
+        return g.rect_corners
+    if how == "kept":
+        return g.corners
+    return np.round(g.corners)  # round half to even, as Python's round() in GG-CNN's loader
+
+
+def score(
+    gt: Mapping[str, GraspSet],
+    preds: Mapping[str, GraspSet],
+    iou_threshold: float = IOU_THRESHOLD,
+    angle_threshold: float = ANGLE_THRESHOLD,
+    top_k: int | None = 1,
+    iou_mode: str = "exact",
+    gt_corners: str = "rect",
+    table_thresholds: Sequence[float] = TABLE_THRESHOLDS,
+) -> ScoreReport:
+    """Score ``preds`` (image id → predicted grasps) against ``gt`` (image id → ground truth).
+
+    Predictions are ranked by ``score`` (NaN last, ties in their given order); the best
+    ``top_k`` (None: all) of each image are tried against its positive ground truths. Every
+    ground-truth image counts, with or without predictions. ``gt_corners``: "rect" (the five
+    parameters' rectangles), "kept" (the corners as read) or "kept-rounded" (rounded to integer
+    pixels, as the GG-CNN family's Cornell loader does); kept corners must be convex.
+    A prediction id that is not in ``gt`` is a DataError.
+    """
+    _check_mode(iou_mode)
+    if gt_corners not in GT_CORNERS:
+        raise ValueError(f"unknown gt_corners {gt_corners!r}; known: {', '.join(GT_CORNERS)}")
+    if top_k is not None and top_k < 1:
+        raise ValueError("top_k must be at least 1 (or None for all)")
+    unknown = [k for k in preds if k not in gt]
+    if unknown:
+        raise DataError(f"prediction for image {unknown[0]!r} that is not in the ground truth")
+    ids = list(gt)
+    n_img = len(ids)
+
+    pos_sets = [gt[i].positives() for i in ids]
+    pred_sets = []
+    for i in ids:
+        p = preds.get(i)
+        if p is None or len(p) == 0:
+            pred_sets.append(GraspSet.empty())
+            continue
+        order = rank_order(p.score)
+        pred_sets.append(p[order if top_k is None else order[:top_k]])
+    n_gt = np.array([len(g) for g in pos_sets], dtype=np.int64)
+    n_used = np.array([len(p) for p in pred_sets], dtype=np.int64)
+    n_pred = np.array([len(preds.get(i, ())) for i in ids], dtype=np.int64)
+
+    P = GraspSet.concat(pred_sets)
+    G = GraspSet.concat(pos_sets)
+    pc, gc = P.rect_corners, _gt_corners(G, gt_corners)
+    if gt_corners != "rect" and len(G):
+        _check_convex(gc, np.repeat(np.array(ids, dtype=object), n_gt))
+
+    # every (prediction, positive ground truth) pair of every image, without a Python loop
+    n_pairs = n_used * n_gt
+    img = np.repeat(np.arange(n_img), n_pairs)
+    pair_start = np.concatenate([[0], np.cumsum(n_pairs)[:-1]]) if n_img else np.zeros(0, int)
+    within = np.arange(img.size) - pair_start[img]
+    p_local = within // np.maximum(n_gt[img], 1)
+    g_local = within % np.maximum(n_gt[img], 1)
+    p_start = np.concatenate([[0], np.cumsum(n_used)[:-1]]) if n_img else np.zeros(0, int)
+    g_start = np.concatenate([[0], np.cumsum(n_gt)[:-1]]) if n_img else np.zeros(0, int)
+    pi = p_start[img] + p_local
+    gi = g_start[img] + g_local
+
+    ious = iou(pc[pi], gc[gi], iou_mode) if img.size else np.zeros(0)
+    adiff = angle_diff(P.theta[pi], G.theta[gi])
+    ok = adiff <= angle_threshold + ANGLE_TOL
+
+    match_iou = np.zeros(n_img)
+    np.maximum.at(match_iou, img[ok], ious[ok])
+    correct = match_iou > iou_threshold
+    hit = ok & (ious > iou_threshold)
+    first = np.full(n_img, np.iinfo(np.int64).max)
+    np.minimum.at(first, img[hit], p_local[hit] + 1)
+    first = np.where(first == np.iinfo(np.int64).max, 0, first)
+
+    # top-1 prediction: best IoU at any angle, and the angle error to that ground truth
+    top1_iou = np.full(n_img, np.nan)
+    top1_err = np.full(n_img, np.nan)
+    t = np.flatnonzero(p_local == 0)
+    if t.size:
+        dist = np.hypot(P.x[pi[t]] - G.x[gi[t]], P.y[pi[t]] - G.y[gi[t]])
+        order = np.lexsort((dist, -ious[t], img[t]))
+        t = t[order]
+        first_of_img = np.concatenate([[True], img[t][1:] != img[t][:-1]])
+        best = t[first_of_img]
+        top1_iou[img[best]] = ious[best]
+        top1_err[img[best]] = adiff[best]
+
+    return ScoreReport(
+        ids=ids,
+        n_gt=n_gt,
+        n_pred=n_pred,
+        correct=correct,
+        top1_iou=top1_iou,
+        top1_angle_error=top1_err,
+        match_iou=match_iou,
+        first_correct=first,
+        iou_threshold=float(iou_threshold),
+        angle_threshold=float(angle_threshold),
+        top_k=top_k,
+        iou_mode=iou_mode,
+        gt_corners=gt_corners,
+        table_thresholds=tuple(float(x) for x in table_thresholds),
+    )
+
+
+def _check_convex(c: np.ndarray, owner: np.ndarray) -> None:
+    e = np.roll(c, -1, axis=1) - c
+    f = np.roll(e, -1, axis=1)
+    turn = e[:, :, 0] * f[:, :, 1] - e[:, :, 1] * f[:, :, 0]
+    tol = 1e-9 * np.abs(turn).max(axis=1, keepdims=True)
+    bad = ((turn > tol).any(axis=1)) & ((turn < -tol).any(axis=1))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise DataError(
+            f"image {owner[k]!r}: ground-truth quadrilateral {c[k].tolist()} is not convex; "
+            f"score with gt_corners='rect' (the five parameters' rectangle)"
+        )
