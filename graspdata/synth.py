@@ -9,7 +9,8 @@ axis, or narrower than the object, so that a jaw lies inside it. Depth is a tilt
 plane with each object's flat top ``height`` metres nearer the camera.
 
 Scene ``i`` of seed ``s`` depends only on (s, i): the first scenes of a larger set are the same
-scenes. Same seed → identical arrays and identical file bytes.
+scenes; ``negatives`` adds grasps to the same scenes (they draw from a stream of their own).
+Same seed → identical arrays and identical file bytes.
 """
 
 from __future__ import annotations
@@ -97,28 +98,28 @@ def _strip_negatives(rng, length, width, x0, y0, axis, jaw) -> list[np.ndarray]:
     return out
 
 
-def _bar_like(rng, length, width, negatives):
+def _bar_like(rng, length, width, neg):
     poly = _rect(length, width)
     jaw = max(4.0, rng.uniform(0.4, 0.6) * width)
     k = int(rng.integers(3, 6)) if length > 3 * width else int(rng.integers(2, 4))
     span = length / 2 - jaw / 2 - 2
     ts = np.linspace(-span, span, k) if k > 1 else np.zeros(1)
     rows = [_across(rng, ts, 0.0, width, np.pi / 2, jaw)]
-    if negatives:
-        rows.append(np.stack(_strip_negatives(rng, length, width, 0.0, 0.0, "x", jaw)))
+    if neg is not None:
+        rows.append(np.stack(_strip_negatives(neg, length, width, 0.0, 0.0, "x", jaw)))
     return poly, np.concatenate(rows)
 
 
-def _bar(rng, s, negatives):
-    return _bar_like(rng, rng.uniform(0.30, 0.48) * s, rng.uniform(0.06, 0.10) * s, negatives)
+def _bar(rng, s, neg):
+    return _bar_like(rng, rng.uniform(0.30, 0.48) * s, rng.uniform(0.06, 0.10) * s, neg)
 
 
-def _box(rng, s, negatives):
+def _box(rng, s, neg):
     width = rng.uniform(0.12, 0.18) * s
-    return _bar_like(rng, width * rng.uniform(1.4, 1.8), width, negatives)
+    return _bar_like(rng, width * rng.uniform(1.4, 1.8), width, neg)
 
 
-def _disc(rng, s, negatives):
+def _disc(rng, s, neg):
     r = rng.uniform(0.06, 0.10) * s
     ang = np.linspace(0, 2 * np.pi, 72, endpoint=False)
     poly = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1)
@@ -132,14 +133,14 @@ def _disc(rng, s, negatives):
             axis=1,
         )
     ]
-    if negatives:
+    if neg is not None:
         rows.append(
-            np.array([[0.0, 0.0, rng.uniform(0.3, 0.7) * 2 * r, jaw, rng.uniform(0, np.pi), 0.0]])
+            np.array([[0.0, 0.0, neg.uniform(0.3, 0.7) * 2 * r, jaw, neg.uniform(0, np.pi), 0.0]])
         )
     return poly, np.concatenate(rows)
 
 
-def _lshape(rng, s, negatives):
+def _lshape(rng, s, neg):
     """Two arms of thickness t meeting at a corner; grasps across each arm beyond the joint."""
     t = rng.uniform(0.06, 0.09) * s
     a1, a2 = rng.uniform(0.24, 0.36, 2) * s
@@ -159,20 +160,20 @@ def _lshape(rng, s, negatives):
             rows.append(_across(rng, ts + ox, oy + t / 2, t, np.pi / 2, jaw, "x"))
         else:
             rows.append(_across(rng, ts + oy, ox + t / 2, t, 0.0, jaw, "y"))
-        if negatives:
+        if neg is not None:
             # The free part of the arm, beyond the joint: a strip of length arm − t.
             mid = (t + arm) / 2
             strip = arm - t
             if axis == "x":
                 rows.append(
-                    np.stack(_strip_negatives(rng, strip, t, ox + mid, oy + t / 2, "x", jaw))
+                    np.stack(_strip_negatives(neg, strip, t, ox + mid, oy + t / 2, "x", jaw))
                 )
             else:
                 rows.append(
-                    np.stack(_strip_negatives(rng, strip, t, ox + t / 2, oy + mid, "y", jaw))
+                    np.stack(_strip_negatives(neg, strip, t, ox + t / 2, oy + mid, "y", jaw))
                 )
     if not rows:
-        return _bar(rng, s, negatives)
+        return _bar(rng, s, neg)
     return poly, np.concatenate(rows)
 
 
@@ -261,12 +262,15 @@ def make_scene(
     reserved = np.zeros((h, w), np.uint8)
     placed: list[SceneObject] = []
     grasp_rows, owners = [], []
+    # Negatives draw from their own stream, so --negatives adds grasps to the same scenes.
+    neg_rng = np.random.default_rng(int(rng.integers(1 << 62)))
+    neg = neg_rng if negatives else None
     n_target = int(rng.integers(objects[0], objects[1] + 1))
     for _ in range(n_target):
         kind = str(shapes[int(rng.integers(len(shapes)))])
         for attempt in range(25):
             scale = 1.0 if attempt < 15 else 0.7
-            poly_l, rows = _MAKERS[kind](rng, s * scale, negatives)
+            poly_l, rows = _MAKERS[kind](rng, s * scale, neg)
             pos = rows[rows[:, 5] > 0]
             pts = np.concatenate([poly_l, corners_from_params(*pos[:, :5].T).reshape(-1, 2)])
             reach = float(np.hypot(pts[:, 0], pts[:, 1]).max()) + _GAP + 1

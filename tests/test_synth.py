@@ -219,3 +219,12 @@ def test_bad_options_are_usage_errors(tmp_path):
         r = run(main, ["synth", str(tmp_path / "x"), "--n", "1", *extra])
         assert r.exit_code == 2, (extra, r.output)
         assert not (tmp_path / "x").exists()
+
+
+def test_negatives_add_grasps_to_the_same_scenes():
+    for i in range(5):
+        a = make_scene(scene_rng(3, i), size=(320, 240))
+        b = make_scene(scene_rng(3, i), size=(320, 240), negatives=True)
+        assert np.array_equal(a.image, b.image)
+        assert not (~a.grasps.label).any() and (~b.grasps.label).any()
+        np.testing.assert_array_equal(b.grasps.corners[b.grasps.label], a.grasps.corners)
