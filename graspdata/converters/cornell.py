@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 import re
 import struct
 from functools import lru_cache
@@ -37,6 +38,9 @@ _NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
 _SPECIAL = r"[+-]?(?:nan|inf(?:inity)?)"
 _VALUE = re.compile(rf"(?:{_NUM}|(?i:{_SPECIAL}))")
 _PAIR = re.compile(rf"{_VALUE.pattern}[ \t]+{_VALUE.pattern}")
+_CLEAN_FILE = re.compile(
+    rf"(?:[ \t]*{_PAIR.pattern}[ \t]*\r?\n)*[ \t]*{_PAIR.pattern}[ \t]*(?:\r?\n)?"
+)
 
 _POS = re.compile(r"(.+)cpos\.txt")
 _NEG = re.compile(r"(.+)cneg\.txt")
@@ -46,6 +50,7 @@ _CORNELL_ID = re.compile(r"pcd\d+")
 _IMAGE_EXTS = (".png", ".jpg", ".jpeg")
 _DEPTH_EXTS = (".tiff", ".tif", ".png")
 CORNELL_SIZE = (640, 480)
+_PLAIN_ID = re.compile(r"(?:01/)?[A-Za-z0-9_][A-Za-z0-9_.-]*")  # needs no safe_join check
 
 
 # -- finding and sniffing -------------------------------------------------------------------
@@ -108,25 +113,32 @@ def parse_rectangles(text: str, file: str | Path) -> tuple[np.ndarray, np.ndarra
     """Text of one file → (N, 4, 2) corners of the well-formed groups, the 1-based first line
     of each in the file's own numbering, and a Skip (at the group's first line) for every group
     left out. Blank lines are dropped before grouping. Degenerate quads are judged later."""
-    file = str(file)
-    stripped = [ln.strip() for ln in text.splitlines()]
-    rows = [i for i, s in enumerate(stripped) if s]  # 0-based original line numbers
+    stripped: list[str] | None = None
+    if _CLEAN_FILE.fullmatch(text):  # the usual case: every line one "x y" pair
+        vals = np.array(text.split(), dtype=np.float64).reshape(-1, 2)
+        rows = np.arange(len(vals))
+        ok = np.ones(len(vals), bool)
+    else:
+        stripped = [ln.strip() for ln in text.splitlines()]
+        rows = np.array([i for i, s in enumerate(stripped) if s], dtype=np.int64)
+        ok = np.fromiter((_PAIR.fullmatch(stripped[i]) is not None for i in rows), bool, len(rows))
+        vals = np.full((len(rows), 2), np.nan)
+        if ok.any():
+            good = " ".join([stripped[i] for i in rows[ok]])
+            vals[ok] = np.array(good.split(), dtype=np.float64).reshape(-1, 2)
     n = len(rows)
-    ok = np.fromiter((_PAIR.fullmatch(stripped[i]) is not None for i in rows), bool, n)
-    vals = np.full((n, 2), np.nan)
-    if ok.any():
-        good = [stripped[i] for i, g in zip(rows, ok, strict=True) if g]
-        vals[ok] = np.array(" ".join(good).split(), dtype=np.float64).reshape(-1, 2)
     n_groups = -(-n // 4)
     pad = n_groups * 4 - n
     ok4 = np.concatenate([ok, np.zeros(pad, bool)]).reshape(n_groups, 4)
     vals4 = np.concatenate([vals, np.full((pad, 2), np.nan)]).reshape(n_groups, 4, 2)
     keep = ok4.all(axis=1) & np.isfinite(vals4).all(axis=(1, 2))
-    firsts = np.asarray(rows[::4], dtype=np.int64) + 1
+    firsts = rows[::4] + 1
     skips = []
-    for g in np.flatnonzero(~keep):
-        lines = rows[4 * g : 4 * g + 4]
-        skips.append(Skip(file, _why(stripped, lines), line=lines[0] + 1, count=1))
+    if not keep.all():
+        stripped = stripped or [ln.strip() for ln in text.splitlines()]
+        for g in np.flatnonzero(~keep).tolist():
+            lines = rows[4 * g : 4 * g + 4].tolist()
+            skips.append(Skip(str(file), _why(stripped, lines), line=lines[0] + 1, count=1))
     return vals4[keep], firsts[keep], skips
 
 
@@ -150,8 +162,9 @@ def _degenerate(corners: np.ndarray) -> np.ndarray:
     """Quads whose w (first edge), h (second edge) or shoelace area is zero."""
     e0 = corners[:, 1] - corners[:, 0]
     e1 = corners[:, 2] - corners[:, 1]
-    x, y = corners[..., 0], corners[..., 1]
-    area2 = (x * np.roll(y, -1, axis=1) - y * np.roll(x, -1, axis=1)).sum(axis=1)
+    d0 = corners[:, 2] - corners[:, 0]
+    d1 = corners[:, 3] - corners[:, 1]
+    area2 = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]  # a quad's area is |d0 × d1| / 2
     return (
         (np.hypot(e0[:, 0], e0[:, 1]) < 1e-9)
         | (np.hypot(e1[:, 0], e1[:, 1]) < 1e-9)
@@ -166,7 +179,7 @@ def read_corners(path: Path, edge: str = "first") -> tuple[np.ndarray, list[Skip
         raise UsageError(f"cornell_edge must be 'first' or 'literal', not {edge!r}")
     corners, firsts, skips = parse_rectangles(read_text(path), path)
     if edge == "literal":
-        corners = np.roll(corners, -1, axis=1)
+        corners = corners[:, [1, 2, 3, 0]]
     bad = _degenerate(corners)
     if bad.any():
         why = "degenerate rectangle (zero width, height or area)"
@@ -194,9 +207,9 @@ def _png_header(path: Path) -> tuple[int, int, int, int] | None:
 
 def _first_existing(base: Path, stem: str, exts: tuple[str, ...]) -> Path | None:
     for e in exts:
-        p = base / f"{stem}{e}"
-        if p.is_file():
-            return p
+        p = f"{base}/{stem}{e}"
+        if os.path.isfile(p):
+            return Path(p)
     return None
 
 
@@ -206,13 +219,13 @@ def _layout(path: Path) -> tuple[str, str, Path | None, Path | None, Path | None
     k = _kind(path) or "pos"
     if k in ("pos", "neg"):
         stem = n[: -len("cpos.txt")]
-        neg = d / f"{stem}cneg.txt"
+        neg = f"{d}/{stem}cneg.txt"
         return (
             "cornell",
             stem,
             _first_existing(d, f"{stem}r", _IMAGE_EXTS),
             _first_existing(d, f"{stem}d", _DEPTH_EXTS),
-            neg if neg.is_file() else None,
+            Path(neg) if os.path.isfile(neg) else None,
         )
     if k == "ivalab":
         base = n[: -len("_annotations.txt")]
@@ -279,27 +292,39 @@ def read_file(
 
 # -- writing --------------------------------------------------------------------------------
 
-_TRIM = re.compile(r"\.0+(?=[ \r\n])|(\.\d*?[1-9])0+(?=[ \r\n])")
-_NEG_ZERO = re.compile(r"(?<![^ \n])-0(?=[ \r\n])")
-
 
 @lru_cache(maxsize=256)
 def _template(n: int, style: str) -> str:
     if style == "original":
-        return ("%.6f %.6f \r\n" * 3 + "%.6f %.6f\r\n") * n
-    return "%.6f %.6f\n" * (4 * n)
+        return ("%s %s \r\n" * 3 + "%s %s\r\n") * n
+    return "%s %s\n" * (4 * n)
+
+
+def format_many(corner_sets: list[np.ndarray], style: str = "plain") -> list[str]:
+    """The text of one file per (N, 4, 2) corner array: values rounded to 6 decimals, integers
+    without a decimal point, no trailing zeros, never an exponent, "-0" written as "0".
+    ``style`` "plain" (LF) or "original" (CRLF, a trailing space after lines 1–3 of a group).
+
+    All files are formatted as one string: a float rounded to 6 decimals prints (``str``, the
+    shortest round-trip form) with at most 6 decimals and no trailing zero, so only ``.0`` of
+    integers is left to cut; values whose ``str`` would use an exponent are formatted apart."""
+    if not corner_sets:
+        return []
+    sets = [np.asarray(c, dtype=np.float64).reshape(-1, 4, 2) for c in corner_sets]
+    v = np.round(np.concatenate([c.ravel() for c in sets]), 6) + 0.0  # + 0.0: -0.0 → 0.0
+    values: list = v.tolist()
+    a = np.abs(v)
+    for i in np.flatnonzero((v != 0) & ((a < 1e-4) | (a >= 1e16))).tolist():
+        values[i] = f"{values[i]:.6f}".rstrip("0").rstrip(".")
+    text = "\x00".join(_template(len(c), style) for c in sets) % tuple(values)
+    for sep in (" ", "\r", "\n") if style == "original" else (" ", "\n"):
+        text = text.replace(".0" + sep, sep)
+    return text.split("\x00")
 
 
 def format_rectangles(corners: np.ndarray, style: str = "plain") -> str:
-    """(N, 4, 2) corners → file text: 6 decimals, trailing zeros and a bare point trimmed,
-    never an exponent, "-0" written as "0". ``style`` "plain" (LF) or "original" (CRLF, a
-    trailing space after lines 1–3 of each group)."""
-    c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
-    text = _template(len(c), style) % tuple(c.ravel().tolist())
-    text = _TRIM.sub(r"\1", text)
-    if "-0" in text:
-        text = _NEG_ZERO.sub("0", text)
-    return text
+    """The text of one file (see :func:`format_many`)."""
+    return format_many([corners], style)[0]
 
 
 def _tiff_info(path: Path) -> tuple[int, int, int, int] | None:
@@ -414,17 +439,20 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
     out = Path(out)
     cornell = opts.naming == "cornell"
     rep = WriteReport()
-    made: set[Path] = set()
+    made: set[str] = set()
     mapping: list[tuple[str, str, str, str]] = []
     width = max(4, len(str(max(len(ds.samples) - 1, 0))))
     no_grasps, no_pos, masks, named, sizes_off, size_unknown = [], [], 0, 0, [], 0
+    pending: list[tuple[str, np.ndarray]] = []
+    pending_n = 0
     for i, s in enumerate(ds.samples):
         sid = f"pcd{i:0{width}d}" if cornell else s.id
         rel = f"01/{sid}" if cornell else sid
-        base = safe_join(out, rel)
-        if base.parent not in made:
-            base.parent.mkdir(parents=True, exist_ok=True)
-            made.add(base.parent)
+        base = f"{out}/{rel}" if _PLAIN_ID.fullmatch(rel) else str(safe_join(out, rel))
+        parent = os.path.dirname(base)
+        if parent not in made:
+            os.makedirs(parent, exist_ok=True)
+            made.add(parent)
         g = s.grasps
         c = g.corners
         finite = np.isfinite(c).all(axis=(1, 2))
@@ -442,11 +470,11 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
                 if label and len(g):
                     no_pos.append(s.id)
                 continue
-            text = format_rectangles(c[sel], opts.cornell_style)
-            with open(f"{base}{suffix}", "wb") as f:
-                f.write(text.encode("ascii"))
-            rep.files += 1
-            rep.grasps += n
+            pending.append((f"{base}{suffix}", c[sel]))
+            pending_n += n
+            if pending_n >= _BATCH:
+                _flush(pending, opts.cornell_style, rep)
+                pending, pending_n = [], 0
         size = s.size
         if s.image is not None:
             ext = ".png" if cornell else Path(s.image).suffix.lower()
@@ -463,6 +491,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
             elif tuple(size) != CORNELL_SIZE:
                 sizes_off.append(f"{s.id} ({size[0]}x{size[1]})")
             mapping.append((sid, s.id, _str(s.annotation), _str(s.image)))
+    _flush(pending, opts.cornell_style, rep)
     if cornell:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -472,6 +501,18 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         rep.files += 1
     _notes(rep, cornell, no_grasps, no_pos, masks, named, sizes_off, size_unknown)
     return rep
+
+
+_BATCH = 50_000  # rectangles formatted together (bounds the size of the joint string)
+
+
+def _flush(pending: list[tuple[str, np.ndarray]], style: str, rep: WriteReport) -> None:
+    texts = format_many([c for _, c in pending], style)
+    for (path, c), text in zip(pending, texts, strict=True):
+        with open(path, "wb") as f:
+            f.write(text.encode("ascii"))
+        rep.files += 1
+        rep.grasps += len(c)
 
 
 def _str(p) -> str:
