@@ -1,0 +1,249 @@
+"""The dataset-level job behind ``graspdata augment``: N augmented copies of every sample,
+written in a target format, atomically, identically whatever the number of workers.
+
+Each sample's images are decoded once and its copies made in one task; copy k of sample ``id``
+draws from :func:`sample_seed` (seed, id, k), so neither worker count nor order matters.
+Augmented images go to a hidden scratch folder inside the staging folder; the format's writer
+then copies them into its own layout (``images="copy"``) and the scratch folder is removed, so
+DST appears whole or not at all.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import converters
+from ..converters.base import WriteOptions
+from ..dataset import Dataset, Sample
+from ..errors import DataError, UsageError
+from ..outputs import safe_join, staged_dir
+from .augmenter import GraspAugmenter
+from .io import encode, read_image, read_plane
+from .pipeline import Pipeline
+from .seeding import sample_seed
+
+SCRATCH = ".graspdata-augment"
+#: meta keys that name the source's files; stale for an augmented copy, so not carried.
+STALE_META = ("path", "filename", "positives", "negatives")
+
+
+@dataclass
+class SampleResult:
+    samples: list[Sample]
+    grasps_in: int
+    grasps_out: int
+    dropped: int
+    decode_s: float = 0.0
+    augment_s: float = 0.0
+    encode_s: float = 0.0
+
+
+@dataclass
+class AugmentReport:
+    source: str
+    from_format: str
+    to_format: str
+    copies: int
+    seed: int
+    samples_in: int = 0
+    samples_out: int = 0
+    grasps_in: int = 0
+    grasps_out: int = 0
+    dropped: int = 0
+    read_skipped: int = 0
+    files: int = 0
+    images: int = 0
+    write_skipped: int = 0
+    notes: list[str] = field(default_factory=list)
+    pipeline: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _size_error(s: Sample, what: str, got: tuple[int, int], want: tuple[int, int], path) -> None:
+    if tuple(got) != tuple(want):
+        where = f" ({s.annotation})" if s.annotation is not None else ""
+        raise DataError(
+            f"{what} is {got[0]}×{got[1]} but the annotation{where} says {want[0]}×{want[1]}",
+            path,
+        )
+
+
+def _carry_meta(meta: dict, n: int, index: np.ndarray) -> dict:
+    out = {}
+    for k, v in meta.items():
+        if k in STALE_META:
+            continue
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n:
+            v = v[index]  # per-grasp columns follow the grasps that were kept
+        out[k] = v
+    return out
+
+
+def augment_sample(
+    aug: GraspAugmenter, s: Sample, copies: int, seed: int, scratch: Path
+) -> SampleResult:
+    """Decode ``s`` once, make ``copies`` augmented copies, write their images under
+    ``scratch`` and return the new samples (ids ``<id>_aug<k>``) pointing at them."""
+    import time
+
+    t0 = time.perf_counter()
+    if s.image is None:
+        raise DataError(f"sample {s.id!r} has no image to augment", s.annotation)
+    image = read_image(s.image)
+    h, w = image.shape[:2]
+    if s.size is not None:
+        _size_error(s, "image", (w, h), s.size, s.image)
+    depth = read_plane(s.depth, "depth") if s.depth is not None else None
+    mask = read_plane(s.mask, "mask") if s.mask is not None else None
+    for what, arr, path in (("depth", depth, s.depth), ("mask", mask, s.mask)):
+        if arr is not None:
+            _size_error(s, what, (arr.shape[1], arr.shape[0]), (w, h), path)
+    t1 = time.perf_counter()
+    res = SampleResult([], len(s.grasps) * copies, 0, 0, decode_s=t1 - t0)
+    suffix = Path(s.image).suffix.lower() or ".png"
+    for k in range(copies):
+        ta = time.perf_counter()
+        r = aug(image, s.grasps, depth, seed=sample_seed(seed, s.id, k), mask=mask)
+        tb = time.perf_counter()
+        if r.image.dtype != image.dtype:
+            raise UsageError(
+                f"the pipeline turned {image.dtype} images into {r.image.dtype} (ToFloat, "
+                "Normalize?): such steps belong in training, not in files written to disk"
+            )
+        new_id = f"{s.id}_aug{k}"
+        img_path = safe_join(scratch, f"image/{new_id}{suffix}")
+        _write(img_path, encode(r.image, suffix))
+        depth_path = mask_path = None
+        if r.depth is not None:
+            depth_path = safe_join(scratch, f"depth/{new_id}{Path(s.depth).suffix.lower()}")
+            _write(depth_path, encode(r.depth, depth_path.suffix, colour=False))
+        if r.mask is not None:
+            mask_path = safe_join(scratch, f"mask/{new_id}{Path(s.mask).suffix.lower()}")
+            _write(mask_path, encode(r.mask, mask_path.suffix, colour=False))
+        res.encode_s += time.perf_counter() - tb
+        res.augment_s += tb - ta
+        oh, ow = r.image.shape[:2]
+        res.samples.append(
+            Sample(
+                id=new_id,
+                grasps=r.grasps,
+                image=img_path,
+                depth=depth_path,
+                mask=mask_path,
+                annotation=None,
+                size=(ow, oh),
+                meta=_carry_meta(s.meta, len(s.grasps), r.index),
+            )
+        )
+        res.grasps_out += len(r.grasps)
+        res.dropped += r.dropped
+    return res
+
+
+def _write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(data)
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(pipeline: Pipeline) -> None:
+    import cv2
+
+    cv2.setNumThreads(1)  # one process per core; OpenCV's own threads only oversubscribe
+    _WORKER["aug"] = GraspAugmenter(pipeline)
+
+
+def _worker_task(args) -> SampleResult:
+    s, copies, seed, scratch = args
+    return augment_sample(_WORKER["aug"], s, copies, seed, scratch)
+
+
+def _check_writer(fmt: str) -> None:
+    try:
+        mod = converters.get(fmt)
+    except ImportError as e:
+        raise UsageError(f"the {fmt!r} format cannot be written here ({e})") from None
+    if not hasattr(mod, "write"):
+        raise UsageError(f"the {fmt!r} format has no writer")
+
+
+def augment_dataset(
+    ds: Dataset,
+    dst: Path,
+    pipeline: Pipeline,
+    copies: int,
+    seed: int = 0,
+    to_format: str | None = None,
+    jobs: int = 1,
+    overwrite: bool = False,
+    source: str = "",
+    progress: Callable[[int], None] | None = None,
+) -> AugmentReport:
+    """Write ``copies`` augmented copies of every sample of ``ds`` into ``dst`` in format
+    ``to_format`` (default: the dataset's own). ``progress(n)`` is called as n more samples
+    finish. Raises before writing anything for bad options; on any error DST is untouched."""
+    if copies < 1:
+        raise UsageError(f"--copies must be at least 1, got {copies}")
+    if seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer, got {seed}")
+    fmt = to_format or ds.format
+    if not fmt:
+        raise UsageError("no target format given and the source format is unknown")
+    _check_writer(fmt)
+    rep = AugmentReport(source, ds.format, fmt, copies, seed, pipeline=pipeline.describe())
+    rep.samples_in = len(ds)
+    rep.read_skipped = ds.n_skipped
+    secs = {"decode": 0.0, "augment": 0.0, "encode": 0.0, "write": 0.0}
+    out: list[Sample] = []
+    with staged_dir(Path(dst), overwrite=overwrite) as stage:
+        scratch = stage / SCRATCH
+        tasks = [(s, copies, seed, scratch) for s in ds.samples]
+        if jobs > 1 and len(tasks) > 1:
+            with ProcessPoolExecutor(
+                min(jobs, len(tasks)), initializer=_init_worker, initargs=(pipeline,)
+            ) as ex:
+                chunk = max(1, min(8, len(tasks) // (8 * jobs)))
+                results = ex.map(_worker_task, tasks, chunksize=chunk)
+                _collect(results, rep, secs, out, progress)
+        else:
+            aug = GraspAugmenter(pipeline)
+            results = (augment_sample(aug, *t) for t in tasks)
+            _collect(results, rep, secs, out, progress)
+        import time
+
+        t0 = time.perf_counter()
+        wrep = converters.write(
+            Dataset(samples=out, format=fmt), stage, fmt, WriteOptions(images="copy")
+        )
+        shutil.rmtree(scratch, ignore_errors=True)
+        secs["write"] = time.perf_counter() - t0
+    rep.samples_out = len(out)
+    rep.files, rep.images = wrep.files, wrep.images
+    rep.write_skipped = sum(s.count for s in wrep.skips)
+    rep.notes = [str(s) for s in wrep.skips] + list(wrep.notes)
+    rep.seconds = {k: round(v, 3) for k, v in secs.items()}
+    return rep
+
+
+def _collect(results, rep: AugmentReport, secs: dict, out: list, progress) -> None:
+    for r in results:
+        out.extend(r.samples)
+        rep.grasps_in += r.grasps_in
+        rep.grasps_out += r.grasps_out
+        rep.dropped += r.dropped
+        secs["decode"] += r.decode_s
+        secs["augment"] += r.augment_s
+        secs["encode"] += r.encode_s
+        if progress is not None:
+            progress(1)

@@ -1,0 +1,190 @@
+"""``graspdata augment``: augmented copies of a dataset, images and grasps together."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from .. import converters
+from ..errors import UsageError
+from ..outputs import check_src_dst
+from .common import echo_json, handle_errors, jobs_option, json_option
+
+_FORMATS = click.Choice(list(converters.FORMATS))
+_DEFAULT_ONLY = (
+    "crop",
+    "rotate",
+    "translate",
+    "scale",
+    "blur_p",
+    "blur_sigma",
+    "sharpen_alpha",
+    "flip",
+)
+
+
+def _crop(value: str | None) -> tuple[int, int] | None:
+    if value is None:
+        return None
+    try:
+        parts = [int(v) for v in value.lower().split("x")]
+    except ValueError:
+        parts = []
+    if len(parts) == 1:
+        parts = parts * 2
+    if len(parts) != 2 or min(parts) < 1:
+        raise UsageError(f"--crop: expected WIDTHxHEIGHT or SIDE in pixels, got {value!r}")
+    return parts[0], parts[1]
+
+
+@click.command()
+@click.argument("src", type=click.Path(exists=True, path_type=Path))
+@click.argument("dst", type=click.Path(path_type=Path))
+@click.option(
+    "--copies",
+    "-n",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Augmented copies of every sample (written as <id>_aug0 … <id>_aug<N-1>).",
+)
+@click.option(
+    "--seed",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Run seed; the same seed gives byte-identical output whatever -j.",
+)
+@click.option("--from", "src_fmt", type=_FORMATS, help="Format of SRC (default: detected).")
+@click.option("--to", "dst_fmt", type=_FORMATS, help="Format to write (default: SRC's format).")
+@click.option(
+    "--pipeline",
+    "pipeline_file",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="albumentations JSON pipeline (A.to_dict / A.save) instead "
+    "of the default; steps that break grasp geometry are refused.",
+)
+@click.option(
+    "--crop",
+    help="Default pipeline: centre crop WIDTHxHEIGHT or SIDE "
+    "[default: the centred square of the shorter side].",
+)
+@click.option(
+    "--rotate",
+    type=click.FloatRange(0, 180),
+    help="Default pipeline: rotation range ±DEG [default: 180].",
+)
+@click.option(
+    "--translate",
+    type=click.FloatRange(0, 1, max_open=True),
+    help="Default pipeline: translation range ± this fraction of each side [default: 0.1].",
+)
+@click.option(
+    "--scale",
+    type=(float, float),
+    help="Default pipeline: uniform scale range MIN MAX [default: 0.9 1.1].",
+)
+@click.option(
+    "--blur-p",
+    type=click.FloatRange(0, 1),
+    help="Default pipeline: probability of blur-or-sharpen [default: 0.5].",
+)
+@click.option(
+    "--blur-sigma",
+    type=(float, float),
+    help="Default pipeline: Gaussian blur σ range MIN MAX in pixels [default: 0.5 1.5].",
+)
+@click.option(
+    "--sharpen-alpha",
+    type=(float, float),
+    help="Default pipeline: sharpen strength range MIN MAX in [0, 1] [default: 0.2 0.5].",
+)
+@click.option(
+    "--flip",
+    type=click.FloatRange(0, 1),
+    help="Default pipeline: probability of a horizontal flip [default: 0, as in the paper].",
+)
+@click.option("--overwrite", is_flag=True, help="Replace a non-empty DST.")
+@click.option(
+    "--progress/--no-progress",
+    default=None,
+    help="Progress bar on stderr [default: when stderr is a terminal].",
+)
+@jobs_option
+@json_option
+@handle_errors
+def augment(
+    src: Path,
+    dst: Path,
+    copies: int,
+    seed: int,
+    src_fmt: str | None,
+    dst_fmt: str | None,
+    pipeline_file: Path | None,
+    overwrite: bool,
+    progress: bool | None,
+    jobs: int,
+    as_json: bool,
+    **default_opts,
+) -> None:
+    """Write COPIES augmented copies of every sample of SRC into DST.
+
+    Images, depth and object masks move with the grasps: grasp corners are carried as
+    keypoints and the grasps rebuilt from them; depth and masks take the geometric steps only,
+    nearest-neighbour, never blurred. Grasps whose centre leaves the image are dropped and
+    counted. The default pipeline is the paper's: centre crop, rotation, translation, uniform
+    scaling, then blur or sharpen. DST appears whole or not at all.
+    """
+    from ..augment import DefaultPipeline, load_pipeline
+    from ..augment.run import augment_dataset
+
+    check_src_dst(src, dst)
+    given = {k: v for k, v in default_opts.items() if k in _DEFAULT_ONLY and v is not None}
+    if pipeline_file is not None:
+        if given:
+            names = ", ".join("--" + k.replace("_", "-") for k in given)
+            raise UsageError(f"{names}: options of the default pipeline, not of --pipeline")
+        pipeline = load_pipeline(pipeline_file)
+    else:
+        if "crop" in given:
+            given["crop"] = _crop(given["crop"])
+        pipeline = DefaultPipeline(**given)
+
+    ds = converters.read(src, src_fmt, jobs=jobs)
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = None
+    if show and len(ds) > 1:
+        bar = click.progressbar(length=len(ds), label="augmenting", file=sys.stderr)
+        bar.__enter__()
+    try:
+        rep = augment_dataset(
+            ds,
+            dst,
+            pipeline,
+            copies,
+            seed,
+            dst_fmt,
+            jobs,
+            overwrite,
+            str(src),
+            progress=bar.update if bar is not None else None,
+        )
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+    if as_json:
+        echo_json(rep.as_dict())
+        return
+    click.echo(
+        f"{rep.samples_in} samples × {rep.copies} copies → {rep.samples_out} samples "
+        f"({rep.to_format}) in {dst}: {rep.grasps_out} grasps, {rep.dropped} dropped "
+        "(centre left the image)"
+    )
+    if rep.read_skipped:
+        click.echo(f"{rep.read_skipped} records skipped while reading {src}")
+    if rep.write_skipped:
+        click.echo(f"{rep.write_skipped} grasps the {rep.to_format} format cannot store")
+    for note in rep.notes:
+        click.echo(f"note: {note}")
