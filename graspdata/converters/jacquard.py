@@ -239,16 +239,14 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
                 "(centre = corner mean, w = |p1-p0|, h = |p2-p1|)"
             )
         deg = angles.convert(phi, "image", "jacquard")
-        cols = [format_numbers(c) for c in (g.x, g.y, deg, g.w, g.h)]
-        lines = cols[0]
-        for c in cols[1:]:
-            lines = np.char.add(np.char.add(lines, ";"), c)
+        table = format_numbers(np.stack([g.x, g.y, deg, g.w, g.h], axis=1)).tolist()
+        text = "".join(";".join(row) + "\r\n" for row in table)
         base = _out_base(s)
         dst = safe_join(out, f"{base}{SUFFIX}")
         if dst in seen:
             raise DataError(f"two samples would both be written as {base}{SUFFIX}", src)
         seen.add(dst)
-        atomic_write_text(dst, "\r\n".join(lines.tolist()) + "\r\n", newline="\n")
+        atomic_write_text(dst, text, newline="\n")
         rep.files += 1
         rep.grasps += len(g)
         depth_suffix = DEPTH_SUFFIXES[0]
