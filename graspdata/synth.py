@@ -23,6 +23,7 @@ import numpy as np
 
 from .dataset import Dataset, Sample
 from .errors import UsageError
+from .pointcloud import encode_tiff_float
 from .schema import GraspSet, corners_from_params
 
 SHAPES = ("bar", "box", "disc", "lshape")
@@ -360,18 +361,6 @@ def encode_png(rgb: np.ndarray, level: int | None = None) -> bytes:
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), params)
     if not ok:
         raise RuntimeError("PNG encoding failed")
-    return buf.tobytes()
-
-
-def encode_tiff_float(depth: np.ndarray) -> bytes:
-    """Uncompressed float32 TIFF (what GG-CNN-family loaders read without extra codecs)."""
-    import cv2
-
-    ok, buf = cv2.imencode(
-        ".tiff", np.ascontiguousarray(depth, dtype=np.float32), [cv2.IMWRITE_TIFF_COMPRESSION, 1]
-    )
-    if not ok:
-        raise RuntimeError("TIFF encoding failed")
     return buf.tobytes()
 
 

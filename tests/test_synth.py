@@ -11,7 +11,8 @@ from click.testing import CliRunner
 
 from graspdata import converters
 from graspdata.cli import main
-from graspdata.synth import SHAPES, encode_tiff_float, make_scene, scene_rng, scenes
+from graspdata.pointcloud import encode_tiff_float
+from graspdata.synth import SHAPES, make_scene, scene_rng, scenes
 
 
 def _samples(a: np.ndarray, b: np.ndarray, step: float = 0.5) -> np.ndarray:
