@@ -9,8 +9,9 @@ Rectangles are (N, 4, 2) corner arrays, (x, y) = (column, row) in pixels, or Gra
 - ``raster``: the GG-CNN / GR-ConvNet count. A polygon covers the integer lattice points
   (row = y, col = x) inside or on it, with row ≥ 0 and col ≥ 0 (scikit-image ≥ 0.18
   ``draw.polygon`` on a canvas that starts at 0). IoU = shared points / points of either. Lattice
-  points on segments count too, so a zero-area grasp covers points here, as it does there. Points
-  within rounding error (~1e-12 px) of an edge may be decided otherwise than scikit-image does.
+  points on segments count too, so a zero-area grasp covers points here, as it does there. A
+  point within ``RASTER_TOL`` (1e-9 px) of an edge counts as on it, so rounding in cos/sin does
+  not flip it; scikit-image decides such points by its own rounding.
 
 The match rule (DESIGN §4): a predicted grasp is correct when some positive ground truth has an
 angle difference (mod π) ≤ ``angle`` (inclusive, ``ANGLE_TOL`` of slack for values given in
@@ -30,6 +31,7 @@ from .schema import GraspSet
 IOU_THRESHOLD = 0.25
 ANGLE_THRESHOLD = np.pi / 6  # 30°
 ANGLE_TOL = 1e-9  # rad: 30° converted to radians still passes as "≤ 30°"
+RASTER_TOL = 1e-9  # px: a lattice point this close to an edge is on it (rounding of cos/sin)
 TABLE_THRESHOLDS = (0.25, 0.30, 0.35, 0.40, 0.45, 0.50)
 IOU_MODES = ("exact", "raster")
 GT_CORNERS = ("rect", "kept", "kept-rounded")
@@ -151,15 +153,17 @@ def _exact_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 # -- raster IoU ------------------------------------------------------------------------------
 def _halfplanes(c: np.ndarray) -> np.ndarray:
-    """(n, 4, 3) rows (A, B, C) of a convex quad: a point is inside or on it ⇔ A·x + B·y ≤ C
-    for all four. A zero-area quad (a segment or a point) is taken with either winding: its
-    two opposite edges then pin the points to its line, the bounding box does the rest."""
+    """(n, 4, 3) rows (A, B, C) of a convex quad: a point is inside or on it (within
+    ``RASTER_TOL``) ⇔ A·x + B·y ≤ C for all four. A zero-area quad (a segment or a point) is
+    taken with either winding: its two opposite edges pin the points to its line, the bounding
+    box does the rest."""
     orient = np.sign(_signed_area(c))
     orient = np.where(orient == 0, 1.0, orient)[:, None]
     q = np.roll(c, -1, axis=1)
     dx = (q[..., 0] - c[..., 0]) * orient
     dy = (q[..., 1] - c[..., 1]) * orient
-    return np.stack([dy, -dx, dy * c[..., 0] - dx * c[..., 1]], axis=-1)
+    slack = RASTER_TOL * np.hypot(dx, dy)
+    return np.stack([dy, -dx, dy * c[..., 0] - dx * c[..., 1] + slack], axis=-1)
 
 
 def _lattice_count(
@@ -185,7 +189,7 @@ def _lattice_count(
                 bound = (c - b * rows) / a  # A = 0: ±inf or NaN, masked out below
                 lo = np.maximum(lo, np.where(a < 0, bound, -np.inf))
                 hi = np.minimum(hi, np.where(a > 0, bound, np.inf))
-                # a horizontal edge (A = 0) cuts whole rows: B·row ≤ C or nothing
+                # a horizontal edge (A = 0) keeps whole rows (B·row ≤ C) or none
                 hi = np.where((a == 0) & (b * rows > c), -np.inf, hi)
             k = np.floor(hi) - np.ceil(lo) + 1
         live = np.arange(width)[None, :] < span[sl, None]
@@ -195,9 +199,8 @@ def _lattice_count(
 
 def _boxes(c: np.ndarray) -> tuple[np.ndarray, ...]:
     """Lattice bounding box of each quad, clipped at 0 (the canvas origin): xlo, xhi, ylo, yhi."""
-    lo, hi = c.min(axis=1), c.max(axis=1)
-    lo = np.maximum(np.ceil(lo), 0.0)
-    hi = np.floor(hi)
+    lo = np.maximum(np.ceil(c.min(axis=1) - RASTER_TOL), 0.0)
+    hi = np.floor(c.max(axis=1) + RASTER_TOL)
     return lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]
 
 
