@@ -12,6 +12,12 @@ from pathlib import Path, PurePosixPath
 from .errors import DataError, UsageError
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     path = Path(path)
@@ -20,6 +26,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; outputs should not be
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -65,9 +72,7 @@ def staged_dir(dst: Path, overwrite: bool = False) -> Iterator[Path]:
         raise UsageError(f"output folder {dst} is not empty (use --overwrite to replace it)")
     dst.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(dir=dst.parent, prefix=f".{dst.name}.partial-"))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(stage, 0o777 & ~umask)  # mkdtemp makes it private; the output should not be
+    os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes it private; the output should not be
     try:
         yield stage
     except BaseException:
