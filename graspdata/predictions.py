@@ -1,0 +1,259 @@
+"""Reading predicted grasps: the predictions JSON file, or a dataset folder in any format read by
+graspdata, and matching its images to the ground truth's samples.
+
+The JSON file (``docs/score.md``)::
+
+    {"angle_convention": "image",
+     "predictions": [{"image": "pcd0100",
+                      "grasps": [{"x": 320.5, "y": 240, "w": 60, "h": 30, "theta": 0.4,
+                                  "score": 0.93}]}]}
+
+``theta`` is in the ``image`` convention (radians, clockwise on screen) unless
+``angle_convention`` names another one of :mod:`graspdata.angles`. ``h`` may be left out only
+when a default jaw ratio is given (h = ratio · w). ``score`` is optional: without one, the file
+order ranks an image's grasps, and either all grasps of an entry have a score or none has.
+``meta`` (top level) is free-form and ignored. Every other problem is a DataError that names
+the entry (its 0-based index and image) and grasp.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path, PurePosixPath
+
+import numpy as np
+
+from . import angles
+from .dataset import Dataset
+from .errors import DataError
+from .schema import GraspSet
+
+TOP_KEYS = {"predictions", "angle_convention", "meta"}
+ENTRY_KEYS = {"image", "grasps"}
+GRASP_FIELDS = ("x", "y", "w", "h", "theta", "score")
+REQUIRED = ("x", "y", "w", "theta")
+
+
+@dataclass
+class Entry:
+    """One image's predictions: ``image`` as given (a sample id or image file name), ``alt``
+    another name to try (a folder sample's image file), ``where`` how errors name it."""
+
+    image: str
+    grasps: GraspSet
+    where: str
+    alt: str | None = None
+
+
+@dataclass
+class Predictions:
+    entries: list[Entry]
+    source: Path
+    angle_convention: str = "image"
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def n_grasps(self) -> int:
+        return sum(len(e.grasps) for e in self.entries)
+
+
+# -- the JSON file -----------------------------------------------------------------------------
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def read_json(path: Path, default_jaw: float | None = None) -> Predictions:
+    """Read and check a predictions JSON file (see the module docstring)."""
+    from .converters.base import read_text
+
+    path = Path(path)
+    text = read_text(path)
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise DataError(
+            f"malformed JSON: {e.msg} (line {e.lineno}, column {e.colno})", path, e.lineno
+        ) from None
+    if not isinstance(doc, dict):
+        raise DataError(
+            'expected a JSON object {"predictions": [...]}, found ' + type(doc).__name__, path
+        )
+    unknown = sorted(set(doc) - TOP_KEYS)
+    if unknown:
+        raise DataError(
+            f"unknown top-level field {unknown[0]!r} (known: {', '.join(sorted(TOP_KEYS))})",
+            path,
+        )
+    if "predictions" not in doc:
+        raise DataError('missing top-level field "predictions"', path)
+    conv = doc.get("angle_convention", "image")
+    if not isinstance(conv, str) or conv not in angles.CONVENTIONS:
+        raise DataError(
+            f"unknown angle_convention {conv!r}; known: {', '.join(angles.CONVENTIONS)}", path
+        )
+    items = doc["predictions"]
+    if not isinstance(items, list):
+        raise DataError('"predictions" must be a list of {"image", "grasps"} entries', path)
+    if not items:
+        raise DataError('no predictions: the "predictions" list is empty', path)
+
+    entries = [_entry(path, i, item, conv, default_jaw) for i, item in enumerate(items)]
+    return Predictions(entries, path, conv)
+
+
+def _entry(path: Path, i: int, item, conv: str, default_jaw: float | None) -> Entry:
+    if not isinstance(item, dict):
+        raise DataError(f"entry {i}: expected an object with image and grasps", path)
+    image = item.get("image")
+    if not isinstance(image, str) or not image.strip():
+        raise DataError(
+            f"entry {i}: missing or empty field 'image' (a sample id or file name)", path
+        )
+    where = f"entry {i} (image {image!r})"
+    extra = sorted(set(item) - ENTRY_KEYS)
+    if extra:
+        raise DataError(f"{where}: unknown field {extra[0]!r} (expected image, grasps)", path)
+    grasps = item.get("grasps")
+    if not isinstance(grasps, list):
+        raise DataError(f"{where}: missing field 'grasps' (a list, may be empty)", path)
+
+    cols: dict[str, list] = {f: [] for f in GRASP_FIELDS}
+    for j, g in enumerate(grasps):
+        at = f"{where}, grasp {j}"
+        if not isinstance(g, dict):
+            raise DataError(f"{at}: expected an object with x, y, w, h, theta, score", path)
+        bad = sorted(set(g) - set(GRASP_FIELDS))
+        if bad:
+            raise DataError(
+                f"{at}: unknown field {bad[0]!r} (expected {', '.join(GRASP_FIELDS)})", path
+            )
+        for f in REQUIRED:
+            if f not in g:
+                raise DataError(f"{at}: missing field {f!r}", path)
+        if "h" not in g and default_jaw is None:
+            raise DataError(
+                f"{at}: missing field 'h' (give --default-jaw RATIO for h = RATIO·w; "
+                "the GG-CNN family uses 0.5)",
+                path,
+            )
+        for f in GRASP_FIELDS:
+            v = g.get(f)
+            if v is None and f in ("h", "score") and f not in g:
+                v = math.nan
+            elif not _is_number(v):
+                raise DataError(f"{at}: {f} must be a number, got {json.dumps(v)}", path)
+            elif not math.isfinite(v):
+                raise DataError(f"{at}: {f} is {v} (must be a finite number)", path)
+            cols[f].append(v)
+        if g["w"] < 0 or g.get("h", 0) < 0:
+            which = "w" if g["w"] < 0 else "h"
+            raise DataError(f"{at}: negative size {which} = {g[which]}", path)
+
+    a = {f: np.asarray(v, dtype=np.float64) for f, v in cols.items()}
+    has_score = ~np.isnan(a["score"])
+    if has_score.any() and not has_score.all():
+        j = int(np.flatnonzero(~has_score)[0])
+        raise DataError(
+            f"{where}, grasp {j}: no score while other grasps of the entry have one "
+            "(give every grasp a score, or none: file order then ranks them)",
+            path,
+        )
+    h = np.where(np.isnan(a["h"]), (default_jaw or 0.0) * a["w"], a["h"])
+    w, h, theta = angles.box_from(conv, a["w"], h, a["theta"])
+    g = GraspSet.from_params(a["x"], a["y"], w, h, theta, score=a["score"])
+    return Entry(image, g, where)
+
+
+# -- a dataset folder --------------------------------------------------------------------------
+def read_folder(path: Path, fmt: str | None = None, jobs: int = 1) -> Predictions:
+    """Predictions stored as a dataset (any format graspdata reads). Negative-labelled grasps
+    are not predictions and are left out (with a warning); without scores, file order ranks."""
+    from . import converters
+
+    ds = converters.read(Path(path), fmt, jobs=jobs)
+    if not ds.samples:
+        raise DataError("no predictions: the folder holds no samples", path)
+    warnings = [f"predictions: skipped {s}" for s in ds.skips]
+    entries, n_neg = [], 0
+    for s in ds.samples:
+        n_neg += int((~s.grasps.label).sum())
+        alt = None if s.image is None else Path(s.image).name
+        where = f"sample {s.id!r} ({s.annotation})" if s.annotation else f"sample {s.id!r}"
+        entries.append(Entry(s.id, s.grasps.positives(), where, alt))
+    if n_neg:
+        warnings.append(f"predictions: {n_neg} negative-labelled grasps left out")
+    return Predictions(entries, Path(path), "image", warnings)
+
+
+def read(
+    path: Path, default_jaw: float | None = None, fmt: str | None = None, jobs: int = 1
+) -> Predictions:
+    """A predictions JSON file, or a dataset folder / annotation file of another format."""
+    path = Path(path)
+    if not path.exists():
+        raise DataError("no such file or folder", path)
+    if path.is_file() and (fmt is None and path.suffix.lower() == ".json"):
+        return read_json(path, default_jaw)
+    if fmt == "json":
+        return read_json(path, default_jaw)
+    return read_folder(path, fmt, jobs)
+
+
+# -- matching to the ground truth --------------------------------------------------------------
+def match(
+    preds: Predictions, gt: Dataset, ignore_unknown: bool = False
+) -> tuple[dict[str, GraspSet], list[str]]:
+    """Map each entry to a ground-truth sample id: the id itself, else an image file name
+    (``pcd0100r.png``; folders in the name are ignored when the name alone is unique). Returns
+    (sample id → grasps, warnings). Unknown images are a DataError unless ``ignore_unknown``;
+    two entries naming one sample always are."""
+    ids = {s.id for s in gt.samples}
+    by_name: dict[str, list[str]] = {}
+    for s in gt.samples:
+        if s.image is not None:
+            by_name.setdefault(Path(s.image).name, []).append(s.id)
+    out: dict[str, GraspSet] = {}
+    owner: dict[str, Entry] = {}
+    warnings: list[str] = []
+    for e in preds.entries:
+        sid = _resolve(e.image, ids, by_name, e, preds.source)
+        if sid is None and e.alt is not None:
+            sid = _resolve(e.alt, ids, by_name, e, preds.source)
+        if sid is None:
+            hint = ", ".join(repr(i) for i in list(ids)[:3])
+            msg = (
+                f"{e.where}: image is not in the ground truth ({len(ids)} samples, e.g. {hint}; "
+                "a sample id or an image file name is expected)"
+            )
+            if not ignore_unknown:
+                raise DataError(msg + "; use --ignore-unknown to only warn", preds.source)
+            warnings.append(msg + "; ignored")
+            continue
+        if sid in owner:
+            raise DataError(
+                f"{owner[sid].where} and {e.where} both give predictions for sample {sid!r}",
+                preds.source,
+            )
+        owner[sid] = e
+        out[sid] = e.grasps
+    return out, warnings
+
+
+def _resolve(key: str, ids: set[str], by_name: dict[str, list[str]], e: Entry, src) -> str | None:
+    """The sample id ``key`` names: an id, an image file name, or either after folders."""
+    name = PurePosixPath(key.replace("\\", "/")).name
+    for cand in dict.fromkeys((key, name)):
+        if cand in ids:
+            return cand
+        hits = by_name.get(cand, [])
+        if len(hits) > 1:
+            raise DataError(
+                f"{e.where}: image name {cand!r} belongs to several samples "
+                f"({', '.join(hits)}); use the sample id",
+                src,
+            )
+        if hits:
+            return hits[0]
+    return None
