@@ -13,7 +13,7 @@ import math
 import torch
 from torch import nn
 
-ATTENTIONS = ("none", "cbam", "eca-cbam")
+from .choices import ATTENTIONS
 
 
 def eca_kernel_size(channels: int, gamma: float = 2.0, b: float = 1.0) -> int:

@@ -18,8 +18,8 @@ import torch
 from torch import nn
 
 from ..errors import DataError, UsageError
+from .choices import BACKBONES
 
-BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101", "mobilenet_v2")
 CLASSIFIER_PREFIXES = {"resnet": ("fc.",), "mobilenet": ("classifier.",)}
 
 

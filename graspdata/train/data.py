@@ -155,3 +155,18 @@ class GraspTorchDataset(torch.utils.data.Dataset):
         item["image"] = to_tensor(img)
         item["index"] = i
         return item
+
+
+class GraspAugment:
+    """:class:`graspdata.augment.GraspAugmenter` as an :data:`Augment` (picklable, for
+    DataLoader workers). ``pipeline``: None for the paper's default, or an albumentations JSON
+    file (checked by graspdata.augment)."""
+
+    def __init__(self, pipeline: str | None = None):
+        from ..augment import GraspAugmenter, load_pipeline
+
+        self.augmenter = GraspAugmenter(None if pipeline is None else load_pipeline(pipeline))
+
+    def __call__(self, img: np.ndarray, g: GraspSet, seed: int) -> tuple[np.ndarray, GraspSet]:
+        r = self.augmenter(img, g, seed=seed)
+        return r.image, r.grasps

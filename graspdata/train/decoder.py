@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-DECODERS = ("conv", "gsconv")
+from .choices import DECODERS
 
 
 def conv_bn_relu(cin: int, cout: int, k: int = 3, groups: int = 1) -> nn.Sequential:

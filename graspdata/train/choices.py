@@ -1,0 +1,8 @@
+"""Names of the architecture choices, without importing torch (for the CLI's help)."""
+
+BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101", "mobilenet_v2")
+ATTENTIONS = ("none", "cbam", "eca-cbam")
+DECODERS = ("conv", "gsconv")
+ANGLE_ENCODINGS = ("theta", "sincos")
+PRESETS = ("paper", "smoke", "synthetic")
+SPLITS = ("image", "object", "none")

@@ -1,0 +1,101 @@
+"""Training configuration and its presets.
+
+``paper``: the published protocol (Adam, lr 1e-3, batch 8, 200 epochs, 512 px, ResNet50,
+improved CBAM + GSConv, direct θ). ``smoke``: the same architecture family shrunk to run on a
+laptop CPU in seconds (ResNet18, 128 px, 2 epochs). ``synthetic``: the benchmark's setting
+(ResNet18 from scratch, 256 px, batch 16, (cos 2θ, sin 2θ)). Any option overrides a preset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields, replace
+
+from ..errors import UsageError
+from .loss import LossWeights
+from .model import ModelConfig, check_input_size
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    model: ModelConfig = field(default_factory=ModelConfig)
+    input_size: int = 512
+    batch_size: int = 8
+    epochs: int = 200
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    schedule: str = "constant"  # or "cosine" (to 1 % of lr over the epochs)
+    loss: LossWeights = field(default_factory=LossWeights)
+    max_objects: int = 256
+    augment: bool = True
+    augment_pipeline: str | None = None  # albumentations JSON (graspdata augment --pipeline)
+    seed: int = 0
+    workers: int = 0
+    threads: int | None = None
+    val_every: int = 1
+    val_every_steps: int | None = None
+    iou_mode: str = "exact"
+    amp: bool = True  # CUDA only
+    channels_last: bool = True  # CUDA only
+    time_limit_min: float | None = None
+    backbone_weights: str | None = None
+    log_every: int = 20
+
+    def __post_init__(self) -> None:
+        try:
+            check_input_size(self.input_size)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+        if self.batch_size < 1 or self.epochs < 1 or self.lr <= 0:
+            raise UsageError("batch size and epochs must be ≥ 1 and the learning rate > 0")
+        if self.schedule not in ("constant", "cosine"):
+            raise UsageError(f"unknown schedule {self.schedule!r}; known: constant, cosine")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        names = {f.name for f in fields(cls)}
+        kw = {k: v for k, v in d.items() if k in names}
+        kw["model"] = ModelConfig.from_dict(d.get("model", {}))
+        kw["loss"] = LossWeights(**d.get("loss", {}))
+        return cls(**kw)
+
+
+PRESETS: dict[str, TrainConfig] = {
+    "paper": TrainConfig(),
+    "smoke": TrainConfig(
+        model=ModelConfig("resnet18", "eca-cbam", "gsconv", "sincos"),
+        input_size=128,
+        batch_size=4,
+        epochs=2,
+        log_every=5,
+    ),
+    "synthetic": TrainConfig(
+        model=ModelConfig("resnet18", "eca-cbam", "gsconv", "sincos"),
+        input_size=256,
+        batch_size=16,
+        epochs=40,
+    ),
+}
+
+
+def preset(name: str, **overrides) -> TrainConfig:
+    """A preset with some fields replaced; ``model`` fields may be given flat (``backbone=``)."""
+    if name not in PRESETS:
+        raise UsageError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
+    base = PRESETS[name]
+    model_names = {f.name for f in fields(ModelConfig)}
+    loss_names = {"mu_off": "offset", "mu_size": "size", "mu_angle": "angle"}
+    m = {k: v for k, v in overrides.items() if k in model_names and v is not None}
+    lw = {loss_names[k]: v for k, v in overrides.items() if k in loss_names and v is not None}
+    rest = {
+        k: v
+        for k, v in overrides.items()
+        if k not in model_names and k not in loss_names and v is not None
+    }
+    try:
+        model = replace(base.model, **m)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    return replace(base, model=model, loss=replace(base.loss, **lw), **rest)
