@@ -209,7 +209,8 @@ def match(
     (``pcd0100r.png``; folders in the name are ignored when the name alone is unique). Returns
     (sample id → grasps, warnings). Unknown images are a DataError unless ``ignore_unknown``;
     two entries naming one sample always are."""
-    ids = {s.id for s in gt.samples}
+    order = [s.id for s in gt.samples]
+    ids = set(order)
     by_name: dict[str, list[str]] = {}
     for s in gt.samples:
         if s.image is not None:
@@ -222,7 +223,7 @@ def match(
         if sid is None and e.alt is not None:
             sid = _resolve(e.alt, ids, by_name, e, preds.source)
         if sid is None:
-            hint = ", ".join(repr(i) for i in list(ids)[:3])
+            hint = ", ".join(repr(i) for i in order[:3])
             msg = (
                 f"{e.where}: image is not in the ground truth ({len(ids)} samples, e.g. {hint}; "
                 "a sample id or an image file name is expected)"
