@@ -65,6 +65,7 @@ _ROOT_RE = re.compile(
 _OBJECT_RE = re.compile(rb"<object[\s>]")
 _BOX_RE = re.compile(rb"<(?:ro)?bndbox[\s>]")
 _TYPE_RE = re.compile(rb"<type[\s>]")
+_EXTRA_RE = re.compile(rb"<extra[\s>/]")
 
 
 def _head(path: Path) -> bytes:
@@ -86,13 +87,17 @@ def sniff(path: Path) -> bool:
 
 
 def dialect_of(path: Path) -> str:
-    """``"rolabelimg"`` when the objects carry ``<type>``, else ``"labelimg2"`` (first 64 KiB)."""
+    """``"rolabelimg"`` when the objects carry ``<type>`` (and no LabelImg2 ``<extra>``), else
+    ``"labelimg2"``; looks at the first 64 KiB only. ``<extra>`` decides for files that carry
+    both, such as graspdata's own LabelImg2 output (which adds ``<type>`` for roLabelImg)."""
     try:
         head = _head(path)
     except OSError:
         return "labelimg2"
     m = _OBJECT_RE.search(head)
-    return "rolabelimg" if m and _TYPE_RE.search(head, m.end()) else "labelimg2"
+    if m and _TYPE_RE.search(head, m.end()) and not _EXTRA_RE.search(head, m.end()):
+        return "rolabelimg"
+    return "labelimg2"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -101,23 +106,34 @@ def dialect_of(path: Path) -> str:
 
 def parse(path: Path) -> etree._Element:
     """The root element of ``path``; DataError for an empty file, a document that declares
-    entities (refused before parsing: XXE, billion laughs) or an XML syntax error (with line)."""
+    entities (refused before parsing: XXE, billion laughs), one that refers to entities it does
+    not declare (an external DTD is never loaded), or an XML syntax error (with its line)."""
     path = Path(path)
     data = path.read_bytes()
     body = data[3:] if data.startswith(b"\xef\xbb\xbf") else data
     if not body.strip():
         raise DataError("empty file", path)
-    i = data.find(b"<!ENTITY")
-    if i >= 0:
-        raise DataError(_ENTITY_MSG, path, data.count(b"\n", 0, i) + 1)
+    # Files without "<!" (no DOCTYPE) in an ASCII-compatible encoding cannot hold entities.
+    careful = b"<!" in data or b"\x00" in body[:4] or body[:1] not in b"<\t\n\r "
+    if careful:
+        i = data.find(b"<!ENTITY")
+        if i >= 0:
+            raise DataError(_ENTITY_MSG, path, data.count(b"\n", 0, i) + 1)
     try:
         root = etree.fromstring(data, _PARSER)
     except etree.XMLSyntaxError as e:
         raise DataError(f"XML syntax error: {e.msg}", path, e.lineno) from None
-    dtd = root.getroottree().docinfo.internalDTD
-    if dtd is not None and next(iter(dtd.iterentities()), None) is not None:
-        # Entities declared in an encoding the byte scan could not see (UTF-16, ...).
-        raise DataError(_ENTITY_MSG, path, 1)
+    if careful:
+        dtd = root.getroottree().docinfo.internalDTD
+        if dtd is not None and next(iter(dtd.iterentities()), None) is not None:
+            # Entities declared in an encoding the byte scan could not see (UTF-16, ...).
+            raise DataError(_ENTITY_MSG, path, 1)
+        ref = next(root.iter(etree.Entity), None)
+        if ref is not None:
+            raise DataError(
+                f"refers to entity {ref.text} declared outside the file: refused "
+                "(external DTDs are never loaded)", path, ref.sourceline,
+            )
     return root
 
 
@@ -249,7 +265,7 @@ def read_file(
         elif tag == "size" and size_el is None:
             size_el = c
 
-    rows, is_bb, lines, names, difficult, truncated, has_type = _objects(
+    rows, is_bb, lines, names, difficult, truncated, dialect = _objects(
         objects, opts.bndbox == "grasp", fpath, skips
     )
     arr = np.array(rows, dtype=np.float64).reshape(-1, 5)
@@ -274,7 +290,7 @@ def read_file(
         depth = _size_value(s.get("depth"), path)
     size = (width, height) if width and height else None
     meta = {
-        "dialect": "rolabelimg" if has_type else "labelimg2",
+        "dialect": dialect,
         "folder": folder.text if folder is not None else None,
         "filename": filename,
         "path": path_el.text if path_el is not None else None,
@@ -297,11 +313,13 @@ def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
     names: list[str] = []
     difficult: list[bool] = []
     truncated: list[bool] = []
-    has_type = False
+    has_type = has_extra = False
     for obj in objects:
         kids = {c.tag: c for c in obj}
         if "type" in kids:
             has_type = True
+        if "extra" in kids:
+            has_extra = True
         ro = kids.get("robndbox")
         try:
             if ro is not None:
@@ -352,7 +370,8 @@ def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
         difficult.append(d is not None and d.text != "0" and _flag(d))
         t = kids.get("truncated")
         truncated.append(t is not None and t.text != "0" and _flag(t))
-    return rows, is_bb, lines, names, difficult, truncated, has_type
+    dialect = "rolabelimg" if has_type and not has_extra else "labelimg2"
+    return rows, is_bb, lines, names, difficult, truncated, dialect
 
 
 def _slow_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[float, ...]:
@@ -583,8 +602,8 @@ def _rect_mismatch(p: np.ndarray, cx, cy, w, h, a) -> np.ndarray:
     """Per grasp: whether the kept corners are not the rectangle written (either winding)."""
     r = tool_corners(cx, cy, w, h, a)
     d1 = np.abs(r - p).max(axis=(1, 2))
-    # The other winding: the same polygon with p0..p3 labelled p3, p2, p1, p0.
-    d2 = np.abs(r[:, ::-1] - p[:, [1, 0, 3, 2]]).max(axis=(1, 2))
+    # The other winding (p1→p2 along -v): the same polygon, its corners p3, p2, p1, p0.
+    d2 = np.abs(r - p[:, ::-1]).max(axis=(1, 2))
     return np.minimum(d1, d2) > RECT_TOL
 
 

@@ -1,0 +1,911 @@
+"""LabelImg2 / roLabelImg XML: the real files, the tools' corner formula, what each tool's own
+reader accepts, round trips, and hostile or broken input."""
+
+from __future__ import annotations
+
+import ast
+import math
+import os
+import re
+import tempfile
+import time
+from pathlib import Path
+from xml.sax.saxutils import escape
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from lxml import etree
+
+from graspdata import converters
+from graspdata.cli import main
+from graspdata.converters import labelimg2, rolabelimg, voc_xml
+from graspdata.converters.base import ReadOptions, WriteOptions
+from graspdata.dataset import Dataset, Sample
+from graspdata.errors import DataError, Skip
+from graspdata.schema import GraspSet
+
+TWO_PI = 2 * math.pi
+NUMBER = re.compile(r"^-?\d+\.\d{1,6}$")  # robndbox values: plain decimal, always a point
+INT = re.compile(r"^-?\d+$")
+
+
+# -- helpers: what the tools themselves do (DESIGN §3), written independently of graspdata ------
+def rotate_point(xc, yc, xp, yp, theta):
+    """Both tools' ``rotatePoint`` (pascal_voc_io.py); they call it with -angle."""
+    xoff, yoff = xp - xc, yp - yc
+    c, s = math.cos(theta), math.sin(theta)
+    return xc + c * xoff + s * yoff, yc - s * xoff + c * yoff
+
+
+def tool_polygon(cx, cy, w, h, angle):
+    return [
+        rotate_point(cx, cy, cx + dx * w / 2, cy + dy * h / 2, -angle)
+        for dx, dy in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+    ]
+
+
+def rolabelimg_tool_read(path: Path) -> list[tuple[str, list]]:
+    """roLabelImg's reader rules: <filename> read unconditionally, <type> required in lower case
+    (missing: the app aborts; other spelling: the object is skipped), int() bndbox corners."""
+    root = etree.parse(str(path)).getroot()
+    _ = root.find("filename").text  # AttributeError when missing, as in the tool
+    shapes = []
+    for obj in root.findall("object"):
+        t = obj.find("type")
+        assert t is not None, "roLabelImg aborts on an object without <type>"
+        label = obj.find("name").text
+        if t.text == "bndbox":
+            b = obj.find("bndbox")
+            x0, y0, x1, y1 = (int(b.find(k).text) for k in ("xmin", "ymin", "xmax", "ymax"))
+            shapes.append((label, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]))
+        elif t.text == "robndbox":
+            r = obj.find("robndbox")
+            v = [float(r.find(k).text) for k in ("cx", "cy", "w", "h", "angle")]
+            shapes.append((label, tool_polygon(*v)))
+    return shapes
+
+
+def labelimg2_tool_read(path: Path) -> list[tuple[str, list]]:
+    """LabelImg2's reader rules: loads nothing without <size>, <depth> or <filename>; numbers
+    go through Python's eval (literal_eval here: same acceptance for numbers, so '08' fails);
+    bndbox values truncated to int; <bndbox> preferred when both are present; <type> ignored."""
+    root = etree.parse(str(path)).getroot()
+    size = root.find("size")
+    assert size is not None and size.find("depth") is not None, "LabelImg2 loads nothing"
+    assert root.find("filename") is not None, "LabelImg2 loads nothing"
+    _ = [int(ast.literal_eval(size.find(k).text)) for k in ("width", "height", "depth")]
+    shapes = []
+    for obj in root.findall("object"):
+        label = obj.find("name").text
+        b = obj.find("bndbox")
+        if b is not None:
+            x0, y0, x1, y1 = (
+                int(ast.literal_eval(b.find(k).text)) for k in ("xmin", "ymin", "xmax", "ymax")
+            )
+            shapes.append((label, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]))
+        else:
+            r = obj.find("robndbox")
+            v = [float(ast.literal_eval(r.find(k).text)) for k in ("cx", "cy", "w", "h", "angle")]
+            shapes.append((label, tool_polygon(*v)))
+    return shapes
+
+
+def same_polygon(a, b, tol=1e-5) -> bool:
+    """Same four vertices in the same cyclic order (any start, either direction)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    for seq in (b, b[::-1]):
+        for k in range(4):
+            if np.abs(np.roll(seq, k, axis=0) - a).max() <= tol:
+                return True
+    return False
+
+
+def raw_objects(path: Path) -> list[dict]:
+    """The objects of an XML file as plain lxml sees them (text values, no graspdata code)."""
+    out = []
+    for obj in etree.parse(str(path)).getroot().findall("object"):
+        r, b = obj.find("robndbox"), obj.find("bndbox")
+        d = {"name": obj.find("name").text}
+        if r is not None:
+            d["kind"] = "robndbox"
+            d["text"] = [r.find(k).text for k in ("cx", "cy", "w", "h", "angle")]
+        else:
+            d["kind"] = "bndbox"
+            d["text"] = [b.find(k).text for k in ("xmin", "ymin", "xmax", "ymax")]
+        d["values"] = [float(t) for t in d["text"]]
+        out.append(d)
+    return out
+
+
+def circ(a: float, b: float, period: float) -> float:
+    d = (a - b) % period
+    return min(d, period - d)
+
+
+def read_one(path: Path, **opts) -> tuple[Sample, list]:
+    samples, skips = voc_xml.read_file(path, path.parent, ReadOptions(**opts))
+    assert len(samples) == 1
+    return samples[0], skips
+
+
+L2_OBJ = """\t<object>
+\t\t<name>{name}</name>
+\t\t<pose>Unspecified</pose>
+\t\t<truncated>0</truncated>
+\t\t<difficult>{difficult}</difficult>
+{box}\t\t<extra/>
+\t</object>
+"""
+RO_OBJ = """  <object>
+    <type>{kind}</type>
+    <name>{name}</name>
+    <pose>Unspecified</pose>
+    <truncated>0</truncated>
+    <difficult>{difficult}</difficult>
+{box}  </object>
+"""
+
+
+def xml_text(objects, dialect="labelimg2", filename="img.png", size=(640, 480), verified=False):
+    """A file in ``dialect``'s own layout. objects: (kind, name, values, difficult)."""
+    ind = "\t" if dialect == "labelimg2" else "  "
+    ver = ' verified="yes"' if verified else ("" if dialect == "labelimg2" else ' verified="no"')
+    head = (
+        f"<annotation{ver}>\n{ind}<folder>f</folder>\n{ind}<filename>{filename}</filename>\n"
+        f"{ind}<size>\n{ind * 2}<width>{size[0]}</width>\n{ind * 2}<height>{size[1]}</height>\n"
+        f"{ind * 2}<depth>3</depth>\n{ind}</size>\n{ind}<segmented>0</segmented>\n"
+    )
+    body = []
+    for kind, name, values, difficult in objects:
+        keys = (
+            ("cx", "cy", "w", "h", "angle")
+            if kind == "robndbox"
+            else ("xmin", "ymin", "xmax", "ymax")
+        )
+        inner = "".join(f"{ind * 3}<{k}>{v}</{k}>\n" for k, v in zip(keys, values, strict=True))
+        box = f"{ind * 2}<{kind}>\n{inner}{ind * 2}</{kind}>\n"
+        name = escape(name).replace("\r", "&#13;")
+        tpl = L2_OBJ if dialect == "labelimg2" else RO_OBJ
+        body.append(tpl.format(name=name, difficult=int(difficult), box=box, kind=kind))
+    return head + "".join(body) + "</annotation>\n"
+
+
+def write_xml(tmp: Path, name: str, objects, **kw) -> Path:
+    p = tmp / name
+    p.write_text(xml_text(objects, **kw), encoding="utf-8")
+    return p
+
+
+def one_ro(cx, cy, w, h, angle, name="g"):
+    return [("robndbox", name, [repr(float(v)) for v in (cx, cy, w, h, angle)], 0)]
+
+
+# -- the real files --------------------------------------------------------------------------
+# (rotated, axis-aligned) objects per file, counted in the files (`grep -c '<robndbox>'` and
+# `grep -c '<bndbox>'`, each checked against the <object> count).
+CORPUS_COUNTS = {
+    "labelimg2/R-CenterNet/Annotations/001.xml": (1, 0),
+    "labelimg2/R-CenterNet/Annotations/002.xml": (7, 0),
+    "labelimg2/R-CenterNet/Annotations/003.xml": (5, 0),
+    "labelimg2/R-CenterNet/Annotations/004.xml": (7, 0),
+    "labelimg2/R-CenterNet/Annotations/005.xml": (2, 0),
+    "labelimg2/R-CenterNet/imgs/001.xml": (1, 0),
+    "labelimg2/R-CenterNet/imgs/024.xml": (26, 0),
+    "labelimg2/R-CenterNet/imgs/027.xml": (21, 0),
+    "rolabelimg/matlab-example/exampleXml.xml": (7, 0),
+    "rolabelimg/roLabelImg-demo/demo.xml": (2, 2),
+    "rolabelimg/roLabelImg-demo/demo2.xml": (2, 0),
+    "rolabelimg/roLabelImg-demo/demo3.xml": (2, 2),
+    "rolabelimg/roLabelImg-demo/demo4.xml": (1, 0),
+}
+
+
+def test_corpus_every_file_reads_with_its_counts(corpus):
+    found = sorted(
+        str(p.relative_to(corpus))
+        for d in ("labelimg2", "rolabelimg")
+        for p in voc_xml.find(corpus / d)
+    )
+    assert found == sorted(CORPUS_COUNTS)
+    for rel, (n_ro, n_bb) in CORPUS_COUNTS.items():
+        s, skips = read_one(corpus / rel)
+        assert skips == [], rel
+        assert len(s.grasps) == n_ro + n_bb, rel
+        assert int(s.meta["bndbox"].sum()) == n_bb, rel
+        dialect = rel.split("/")[0]
+        assert s.meta["dialect"] == dialect
+        assert labelimg2.dialect_of(corpus / rel) == rolabelimg.dialect_of(corpus / rel) == dialect
+        assert labelimg2.sniff(corpus / rel) and rolabelimg.sniff(corpus / rel)
+        assert s.id == Path(rel).stem and s.size is not None and s.image is None
+        # --bndbox skip leaves the axis-aligned objects out, one counted Skip each.
+        s2, skips2 = read_one(corpus / rel, bndbox="skip")
+        assert len(s2.grasps) == n_ro and len(skips2) == n_bb
+
+
+def test_corpus_folders_detect_as_their_dialect(corpus):
+    assert converters.detect(corpus / "labelimg2") == "labelimg2"
+    assert converters.detect(corpus / "rolabelimg") == "rolabelimg"
+    ds = converters.read(corpus / "rolabelimg")
+    assert ds.format == "rolabelimg" and ds.n_grasps == 18 and ds.skips == []
+
+
+def test_corpus_metadata_of_demo3(corpus):
+    s, _ = read_one(corpus / "rolabelimg/roLabelImg-demo/demo3.xml")
+    assert s.size == (799, 401)
+    m = s.meta
+    assert m["verified"] is True and m["folder"] == "demo" and m["filename"] == "demo3"
+    assert m["path"] == "/Users/haoyou/Codes/labelImg/demo/demo3.jpg" and m["depth"] == 3
+    assert m["bndbox"].tolist() == [True, True, False, False]
+    assert list(s.grasps.name) == ["dog", "cat", "person", "tv"]
+    # dog: <bndbox> 354 162 499 269 → corners as the box's own, θ = 0.
+    g = s.grasps[0]
+    assert np.array_equal(g.corners[0], [[354, 162], [499, 162], [499, 269], [354, 269]])
+    # centre (354+499)/2 = 426.5, (162+269)/2 = 215.5; w = 499-354 = 145, h = 269-162 = 107
+    assert np.allclose(g.params[0], [426.5, 215.5, 145, 107, 0])
+
+
+def test_corpus_corners_by_hand(corpus):
+    """Annotations/001.xml: cx 602.1491, cy 523.8509, w 93, h 105, angle 0.54.
+    cos 0.54 = 0.8577086814, sin 0.54 = 0.5141359917
+    p0x = 602.1491 - 46.5·0.8577086814 + 52.5·0.5141359917 = 602.1491 - 39.8834537 + 26.9921396
+        = 589.2577859
+    p0y = 523.8509 - 46.5·0.5141359917 - 52.5·0.8577086814 = 523.8509 - 23.9073236 - 45.0297058
+        = 454.9138706
+    p1 = p0 + 93·(cos, sin) = (589.2577859 + 79.7669074, 454.9138706 + 47.8146472)
+       = (669.0246933, 502.7285178)
+    p2 = p1 + 105·(-sin, cos) = (669.0246933 - 53.9842791, 502.7285178 + 90.0594115)
+       = (615.0404142, 592.7879293)
+    p3 = p0 + 105·(-sin, cos) = (535.2735068, 544.9732821)"""
+    s, _ = read_one(corpus / "labelimg2/R-CenterNet/Annotations/001.xml")
+    expected = [
+        [589.2577859, 454.9138706],
+        [669.0246933, 502.7285178],
+        [615.0404142, 592.7879293],
+        [535.2735068, 544.9732821],
+    ]
+    assert np.abs(s.grasps.corners[0] - expected).max() < 1e-6
+    assert np.allclose(s.grasps.params[0], [602.1491, 523.8509, 93, 105, 0.54])
+    # and the tool's rotatePoint(…, -angle) gives the same
+    assert np.abs(np.array(tool_polygon(602.1491, 523.8509, 93, 105, 0.54)) - expected).max() < 1e-6
+
+
+def test_corpus_facing_kept_for_angles_past_pi(corpus):
+    # imgs/024.xml object 1: angle 3.383185 (LabelImg2's [0, 2π) range): θ = 3.383185 - π,
+    # the corners keep p0→p1 pointing at 3.383185.
+    s, _ = read_one(corpus / "labelimg2/R-CenterNet/imgs/024.xml")
+    g = s.grasps[0]
+    assert g.theta[0] == pytest.approx(3.383185 - math.pi, abs=1e-12)
+    assert g.direction[0] == pytest.approx(3.383185, abs=1e-9)
+
+
+def test_corpus_round_trips_in_both_dialects(corpus, tmp_path):
+    for rel in CORPUS_COUNTS:
+        src = corpus / rel
+        s, _ = read_one(src)
+        orig = raw_objects(src)
+        for dialect, period in (("labelimg2", TWO_PI), ("rolabelimg", math.pi)):
+            out = tmp_path / dialect / Path(rel).parent
+            rep = converters.write(Dataset([s]), out, dialect, WriteOptions(images="none"))
+            assert rep.files == 1 and rep.skips == [] and rep.notes == []
+            back = raw_objects(out / Path(rel).name)
+            assert len(back) == len(orig)
+            for a, b in zip(orig, back, strict=True):
+                assert (a["name"], a["kind"]) == (b["name"], b["kind"])
+                if a["kind"] == "bndbox":
+                    assert a["text"] == b["text"]  # the same integers, written back as bndbox
+                else:
+                    assert np.allclose(a["values"][:4], b["values"][:4], rtol=0, atol=1e-6)
+                    assert circ(a["values"][4], b["values"][4], period) < 1e-6
+            s2, skips = read_one(out / Path(rel).name)
+            assert skips == [] and s2.size == s.size
+            assert np.allclose(s2.grasps.params[:, :4], s.grasps.params[:, :4], atol=1e-6)
+            assert all(
+                circ(a, b, math.pi) < 1e-6
+                for a, b in zip(s2.grasps.theta, s.grasps.theta, strict=True)
+            )
+
+
+# -- the tools' formula, by hand ----------------------------------------------------------------
+# cx 100, cy 50, w 40, h 20; u = (cos α, sin α), v = (-sin α, cos α);
+# p0 = c - 20u - 10v, p1 = c + 20u - 10v, p2 = c + 20u + 10v, p3 = c - 20u + 10v.
+FORMULA_CASES = [
+    # α = 0: u = (1, 0), v = (0, 1)
+    ("0.0", [[80, 40], [120, 40], [120, 60], [80, 60]], 0.0, 0.0),
+    # α = π/2: u = (0, 1), v = (-1, 0): p0 = (100+10, 50-20)
+    (repr(math.pi / 2), [[110, 30], [110, 70], [90, 70], [90, 30]], math.pi / 2, math.pi / 2),
+    # α = π: u = (-1, 0), v = (0, -1): p0 = (100+20, 50+10); θ = 0 but p0→p1 points left
+    (repr(math.pi), [[120, 60], [80, 60], [80, 40], [120, 40]], 0.0, math.pi),
+    # α = 2π - 0.5: cos = 0.8775825619, sin = -0.4794255386; θ = π - 0.5 = 2.6415926536
+    # p0 = (100 - 20·0.8775825619 - 10·0.4794255386, 50 + 20·0.4794255386 - 10·0.8775825619)
+    #    = (100 - 17.5516512 - 4.7942554, 50 + 9.5885108 - 8.7758256) = (77.6540934, 50.8126852)
+    # p1 = p0 + 40u = (77.6540934 + 35.1033025, 50.8126852 - 19.1770215) = (112.7573959, 31.6356637)
+    # p2 = p1 + 20v = (112.7573959 + 9.5885108, 31.6356637 + 17.5516512) = (122.3459067, 49.1873149)
+    # p3 = p0 + 20v = (87.2426042, 68.3643364)
+    (
+        repr(TWO_PI - 0.5),
+        [
+            [77.6540934, 50.8126852],
+            [112.7573959, 31.6356637],
+            [122.3459067, 49.1873149],
+            [87.2426042, 68.3643364],
+        ],
+        math.pi - 0.5,
+        TWO_PI - 0.5,
+    ),
+]
+
+
+@pytest.mark.parametrize("angle,corners,theta,direction", FORMULA_CASES)
+def test_formula_by_hand(tmp_path, angle, corners, theta, direction):
+    p = write_xml(tmp_path, "a.xml", [("robndbox", "g", ["100", "50", "40", "20", angle], 0)])
+    s, skips = read_one(p)
+    g = s.grasps
+    assert skips == [] and len(g) == 1
+    assert np.abs(g.corners[0] - corners).max() < 1e-6
+    assert g.theta[0] == pytest.approx(theta, abs=1e-9)
+    assert g.direction[0] == pytest.approx(direction, abs=1e-9)
+    assert (g.x[0], g.y[0], g.w[0], g.h[0]) == (100, 50, 40, 20)
+    # roLabelImg's rotatePoint(-α) builds the same polygon
+    assert np.abs(np.array(tool_polygon(100, 50, 40, 20, float(angle))) - corners).max() < 1e-6
+
+
+def test_degrees_option(tmp_path):
+    p = write_xml(tmp_path, "a.xml", [("robndbox", "g", ["100", "50", "40", "20", "90"], 0)])
+    with pytest.raises(DataError, match="--angle-unit deg"):
+        read_one(p)  # 90 rad > 2π
+    s, _ = read_one(p, angle_unit="deg")
+    assert np.abs(s.grasps.corners[0] - FORMULA_CASES[1][1]).max() < 1e-9
+    assert s.grasps.theta[0] == pytest.approx(math.pi / 2)
+
+
+def test_opening_along_h(tmp_path):
+    # α = 0, w 40, h 20, opening drawn along h: the grasp's first edge is the XML h edge
+    # p1→p2 = (120,40)→(120,60): θ = π/2, w = 20, h = 40, same polygon.
+    p = write_xml(
+        tmp_path,
+        "a.xml",
+        [
+            ("robndbox", "g", ["100", "50", "40", "20", "0"], 0),
+            ("bndbox", "b", ["10", "20", "50", "30"], 0),
+        ],
+    )
+    s, _ = read_one(p, opening_edge="h")
+    g = s.grasps
+    assert np.allclose(g.corners[0], [[120, 40], [120, 60], [80, 60], [80, 40]])
+    assert np.allclose(g.params[0], [100, 50, 20, 40, math.pi / 2])
+    # the box (10,20)-(50,30): first edge (50,20)→(50,30), w = 10, h = 40, θ = π/2
+    assert np.allclose(g.corners[1], [[50, 20], [50, 30], [10, 30], [10, 20]])
+    assert np.allclose(g.params[1], [30, 25, 10, 40, math.pi / 2])
+    # and written back along h, the file holds the same values
+    out = tmp_path / "out"
+    converters.write(Dataset([s]), out, "labelimg2", WriteOptions(opening_edge="h"))
+    objs = raw_objects(out / "a.xml")
+    assert objs[0]["kind"] == "robndbox"
+    assert np.allclose(objs[0]["values"], [100, 50, 40, 20, 0], atol=1e-9)
+    assert objs[1]["kind"] == "bndbox" and objs[1]["text"] == ["10", "20", "50", "30"]
+
+
+def test_both_boxes_in_one_object_reads_robndbox(tmp_path):
+    text = xml_text([("robndbox", "g", ["100", "50", "40", "20", "0.5"], 0)]).replace(
+        "\t\t<robndbox>",
+        "\t\t<bndbox><xmin>1</xmin><ymin>1</ymin><xmax>9</xmax>"
+        "<ymax>9</ymax></bndbox>\n\t\t<robndbox>",
+    )
+    p = tmp_path / "a.xml"
+    p.write_text(text)
+    s, _ = read_one(p)
+    assert np.allclose(s.grasps.params[0], [100, 50, 40, 20, 0.5])
+    assert s.meta["bndbox"].tolist() == [False]
+
+
+# -- round trips (properties) ------------------------------------------------------------------
+NAMES = st.text(
+    st.characters(blacklist_categories=("Cs", "Cc", "Cn"), whitelist_characters="\n\t\r"),
+    min_size=1,
+    max_size=8,
+).filter(lambda s: s.strip() != "")
+RO = st.tuples(
+    st.floats(-500, 3000),
+    st.floats(-500, 3000),
+    st.floats(0.5, 800),
+    st.floats(0.5, 800),
+    st.floats(0, TWO_PI, exclude_max=True),
+).map(lambda v: ("robndbox", [repr(x) for x in v]))
+BB = st.tuples(
+    st.integers(0, 2000), st.integers(0, 2000), st.integers(1, 500), st.integers(1, 500)
+).map(lambda v: ("bndbox", [str(v[0]), str(v[1]), str(v[0] + v[2]), str(v[1] + v[3])]))
+OBJECTS = st.lists(st.tuples(st.one_of(RO, BB), NAMES, st.booleans()), min_size=0, max_size=6)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    objs=OBJECTS,
+    src=st.sampled_from(["labelimg2", "rolabelimg"]),
+    dst=st.sampled_from(["labelimg2", "rolabelimg"]),
+    verified=st.booleans(),
+)
+def test_round_trip_xml_to_xml(objs, src, dst, verified):
+    objects = [(k, name, v, d) for (k, v), name, d in objs]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        p = tmp / "in" / "s.xml"
+        p.parent.mkdir()
+        p.write_text(xml_text(objects, src, verified=verified), encoding="utf-8")
+        s, skips = read_one(p)
+        assert skips == [] and len(s.grasps) == len(objects)
+        # the dialect shows in the objects; a file without any reads as labelimg2
+        assert s.meta["dialect"] == (src if objects else "labelimg2")
+        assert s.meta["verified"] == verified
+        rep = converters.write(Dataset([s]), tmp / "out", dst, WriteOptions(images="none"))
+        assert rep.grasps == len(objects) and rep.notes == []
+        out = tmp / "out" / "s.xml"
+        period = TWO_PI if dst == "labelimg2" else math.pi
+        back = raw_objects(out)
+        for (kind, name, values, _d), b in zip(objects, back, strict=True):
+            assert b["kind"] == kind and b["name"] == name
+            if kind == "bndbox":
+                assert b["text"] == values
+            else:
+                a = [float(v) for v in values]
+                assert all(NUMBER.match(t) for t in b["text"]), b["text"]
+                assert np.allclose(a[:4], b["values"][:4], rtol=0, atol=1e-6)
+                assert circ(a[4], b["values"][4], period) < 1e-6
+        s2, skips2 = read_one(out)
+        # graspdata's LabelImg2 output carries <type> too; <extra/> still marks it LabelImg2
+        assert skips2 == [] and labelimg2.dialect_of(out) == (dst if objects else "labelimg2")
+        assert s2.meta["difficult"].tolist() == [d for *_, d in objects]
+        assert s2.meta["verified"] == verified
+        assert np.allclose(s2.grasps.params[:, :4], s.grasps.params[:, :4], atol=1e-6)
+        assert all(
+            circ(a, b, math.pi) < 1e-6 for a, b in zip(s2.grasps.theta, s.grasps.theta, strict=True)
+        )
+        # the written file loads in both tools' readers, with the same polygons
+        for tool in (rolabelimg_tool_read, labelimg2_tool_read):
+            shapes = tool(out)
+            assert [n for n, _ in shapes] == list(s.grasps.name)
+            for (_, poly), c, w, h in zip(
+                shapes, s.grasps.corners, s.grasps.w, s.grasps.h, strict=True
+            ):
+                # 6 written decimals: angle off by ≤ 5e-7 rad moves a corner ≤ 5e-7·(w+h)/2
+                assert same_polygon(poly, c, tol=1e-5 + 1e-6 * (w + h))
+
+
+@settings(max_examples=40, deadline=None)
+@given(objs=OBJECTS, unit=st.sampled_from(["rad", "deg"]), edge=st.sampled_from(["w", "h"]))
+def test_round_trip_with_options(objs, unit, edge):
+    """Written with angle unit / opening edge X and read back with X: the same grasps."""
+    objects = [(k, name, v, d) for (k, v), name, d in objs]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        p = tmp / "s.xml"
+        p.write_text(xml_text(objects), encoding="utf-8")
+        s, _ = read_one(p)
+        converters.write(
+            Dataset([s]), tmp / "o", "labelimg2", WriteOptions(angle_unit=unit, opening_edge=edge)
+        )
+        s2, skips = read_one(tmp / "o" / "s.xml", angle_unit=unit, opening_edge=edge)
+        assert skips == []
+        assert np.allclose(s2.grasps.params[:, :4], s.grasps.params[:, :4], rtol=0, atol=1e-6)
+        assert all(
+            circ(a, b, TWO_PI) < 1e-6
+            for a, b in zip(  # the facing kept as well
+                s2.grasps.direction, s.grasps.direction, strict=True
+            )
+        )
+        # Axis-aligned boxes stay <bndbox> along w; along h their XML corners start at
+        # (xmin, ymax) (p0→p1 points up), which only a <robndbox> can say.
+        kinds = ["bndbox" if b else "robndbox" for b in s2.meta["bndbox"]]
+        assert kinds == [k if edge == "w" else "robndbox" for k, *_ in objects]
+
+
+# -- what the writers write ----------------------------------------------------------------------
+def _sample(names=("a",), **kw) -> Sample:
+    g = GraspSet.from_params([100.0] * len(names), 50, 40, 20, 3.5, name=list(names))
+    return Sample(id="s1", grasps=g, **kw)
+
+
+def test_labelimg2_layout(tmp_path):
+    s = _sample(names=("中文 & <x>",), size=(640, 480))
+    converters.write(Dataset([s]), tmp_path / "o", "labelimg2", WriteOptions(images="none"))
+    raw = (tmp_path / "o" / "s1.xml").read_bytes()
+    text = raw.decode("utf-8")
+    assert text.startswith("<annotation>\n\t<folder>")  # no declaration, not verified
+    assert "中文 &amp; &lt;x&gt;".encode() in raw  # raw UTF-8, escaped
+    assert "\t<object>\n\t\t<type>robndbox</type>\n\t\t<name>" in text
+    assert "\t\t</robndbox>\n\t\t<extra/>\n\t</object>\n" in text
+    assert "  " not in text  # TAB indent only
+    assert "<width>640</width>" in text and "<depth>3</depth>" in text
+    # angle = direction of p0→p1 mod 2π: 3.5 stays 3.5 (facing kept)
+    assert "<angle>3.5</angle>" in text and "<cx>100.0</cx>" in text
+    assert text.endswith("</annotation>\n")
+
+
+def test_rolabelimg_layout(tmp_path):
+    s = _sample(names=("中文",), image=tmp_path / "pic.png", size=(640, 480))
+    cv2.imwrite(str(tmp_path / "pic.png"), np.zeros((480, 640, 3), np.uint8))
+    converters.write(Dataset([s]), tmp_path / "o", "rolabelimg", WriteOptions(images="none"))
+    raw = (tmp_path / "o" / "s1.xml").read_bytes()
+    text = raw.decode("ascii")  # non-ASCII as character references
+    assert "<name>&#20013;&#25991;</name>" in text
+    assert text.startswith('<annotation verified="no">\n  <folder>')
+    assert "<filename>pic</filename>" in text and "\t" not in text
+    assert "  <object>\n    <type>robndbox</type>\n" in text
+    assert "    </robndbox>\n  </object>\n" in text and "extra" not in text
+    # angle mod π: 3.5 - π = 0.358407
+    assert "<angle>0.358407</angle>" in text
+
+
+def test_numbers_plain_decimal(tmp_path):
+    assert [voc_xml.fmt_float(v) for v in (157.0, 1e-7, -1e-7, 1e20, 2.5e-5, 1 / 3, -2.0)] == [
+        "157.0",
+        "0.0",
+        "0.0",
+        "100000000000000000000.0",
+        "0.000025",
+        "0.333333",
+        "-2.0",
+    ]
+
+
+def test_verified_attribute(tmp_path, corpus):
+    s, _ = read_one(corpus / "rolabelimg/roLabelImg-demo/demo.xml")  # verified="yes"
+    for d in ("labelimg2", "rolabelimg"):
+        converters.write(Dataset([s]), tmp_path / d, d)
+        assert (tmp_path / d / "demo.xml").read_text().startswith('<annotation verified="yes">')
+
+
+def test_negatives_are_skipped_and_counted(tmp_path):
+    g = GraspSet.from_params([10, 20, 30], 10, 5, 3, 0, label=[True, False, False])
+    s = Sample(id="n", grasps=g, size=(64, 64))
+    rep = converters.write(Dataset([s]), tmp_path / "o", "labelimg2")
+    assert rep.grasps == 1 and len(rep.skips) == 1
+    assert rep.skips[0].count == 2 and "positives only" in rep.skips[0].reason
+    assert len(raw_objects(tmp_path / "o" / "n.xml")) == 1
+
+
+def test_non_rectangular_quads_noted_once(tmp_path):
+    quad = [[0, 0], [10, 0], [11, 5], [0, 5]]  # not a rectangle (Cornell-style hand clicks)
+    g = GraspSet.from_corners([quad, quad, [[0, 0], [4, 0], [4, 2], [0, 2]]])
+    samples = [Sample(id=f"q{i}", grasps=g, size=(64, 64)) for i in range(2)]
+    rep = converters.write(Dataset(samples), tmp_path / "o", "labelimg2")
+    assert len(rep.notes) == 1 and rep.notes[0].startswith("4 grasps were not exact rectangles")
+    o = raw_objects(tmp_path / "o" / "q0.xml")[0]["values"]
+    # first-edge rectangle: centre = mean (21/4, 10/4) = (5.25, 2.5), w = 10, h = |(1,5)| = √26
+    assert np.allclose(o, [5.25, 2.5, 10, math.sqrt(26), 0], atol=1e-6)
+
+
+def test_reversed_winding_is_still_a_rectangle(tmp_path):
+    # p1→p2 turning the other way: same polygon written, no note.
+    g = GraspSet.from_corners([[[0, 10], [10, 10], [10, 4], [0, 4]]])
+    rep = converters.write(Dataset([Sample("w", g, size=(64, 64))]), tmp_path / "o", "labelimg2")
+    assert rep.notes == []
+    s, _ = read_one(tmp_path / "o" / "w.xml")
+    assert same_polygon(s.grasps.corners[0], g.corners[0])
+
+
+def test_moved_axis_aligned_box_becomes_robndbox(tmp_path, corpus):
+    s, _ = read_one(corpus / "rolabelimg/roLabelImg-demo/demo.xml")
+    moved = s.grasps.with_corners(s.grasps.corners + [0.5, 0])  # no longer integer corners
+    converters.write(Dataset([s.with_grasps(moved)]), tmp_path / "o", "rolabelimg")
+    kinds = [o["kind"] for o in raw_objects(tmp_path / "o" / "demo.xml")]
+    assert kinds == ["robndbox"] * 4
+
+
+def test_images_placed_beside_the_xml_and_found_again(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    cv2.imwrite(str(src / "pic.png"), np.zeros((30, 40), np.uint8))  # grayscale 40×30
+    g = GraspSet.from_params([10], 10, 5, 3, 0)
+    ds = Dataset([Sample("s", g, image=src / "pic.png")])
+    for mode in ("copy", "link", "none"):
+        for d in ("labelimg2", "rolabelimg"):
+            out = tmp_path / mode / d
+            rep = converters.write(ds, out, d, WriteOptions(images=mode))
+            assert rep.images == (0 if mode == "none" else 1)
+            assert (out / "pic.png").is_symlink() == (mode == "link")
+            assert (out / "pic.png").exists() == (mode != "none")
+            s, _ = read_one(out / "s.xml")
+            # size and depth from the PNG header (grayscale → depth 1, as the tools store it)
+            assert s.size == (40, 30) and s.meta["depth"] == 1
+            assert s.image == (out / "pic.png" if mode != "none" else None)
+            assert s.meta["filename"] == ("pic.png" if d == "labelimg2" else "pic")
+
+
+def test_image_headers(tmp_path):
+    for name, img, depth in (
+        ("a.png", np.zeros((7, 9, 3), np.uint8), 3),
+        ("b.jpg", np.zeros((7, 9), np.uint8), 1),
+        ("c.jpg", np.zeros((7, 9, 3), np.uint8), 3),
+        ("d.bmp", np.zeros((7, 9, 3), np.uint8), 3),
+    ):
+        cv2.imwrite(str(tmp_path / name), img)
+        assert voc_xml.image_header(tmp_path / name) == (9, 7, depth), name
+    (tmp_path / "e.png").write_bytes(b"not an image")
+    assert voc_xml.image_header(tmp_path / "e.png") is None
+
+
+def test_unknown_size_is_noted(tmp_path):
+    g = GraspSet.from_params([10], 10, 5, 3, 0)
+    rep = converters.write(Dataset([Sample("s", g)]), tmp_path / "o", "labelimg2")
+    assert any("no known image size" in n for n in rep.notes)
+    assert "<width>0</width>" in (tmp_path / "o" / "s.xml").read_text()
+
+
+def test_image_lookup_beside_the_xml_only(tmp_path):
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    cv2.imwrite(str(other / "x.jpg"), np.zeros((4, 4, 3), np.uint8))
+    text = xml_text(one_ro(5, 5, 2, 2, 0), filename="x").replace(
+        "<size>", f"<path>{other / 'x.jpg'}</path>\n\t<size>"
+    )
+    (tmp_path / "a.xml").write_text(text)
+    s, _ = read_one(tmp_path / "a.xml")
+    assert s.image is None  # <path> is not followed
+    cv2.imwrite(str(tmp_path / "x.jpg"), np.zeros((4, 4, 3), np.uint8))
+    s, _ = read_one(tmp_path / "a.xml")
+    assert s.image == tmp_path / "x.jpg"  # extension-less <filename>: .jpg tried beside the XML
+
+
+def test_unicode_raw_and_character_references_read_the_same(tmp_path):
+    raw = write_xml(tmp_path, "raw.xml", one_ro(5, 5, 2, 2, 0, name="中文é"))
+    ref = tmp_path / "ref.xml"
+    ref.write_text(raw.read_text(encoding="utf-8").replace("中文é", "&#20013;&#25991;&#233;"))
+    a, _ = read_one(raw)
+    b, _ = read_one(ref)
+    assert a.grasps.name[0] == b.grasps.name[0] == "中文é"
+
+
+def test_bom_reads_the_same(tmp_path):
+    plain = write_xml(tmp_path, "a.xml", one_ro(5, 5, 2, 2, 0.3))
+    bom = tmp_path / "b.xml"
+    bom.write_bytes(b"\xef\xbb\xbf" + plain.read_bytes())
+    a, _ = read_one(plain)
+    b, _ = read_one(bom)
+    assert np.array_equal(a.grasps.corners, b.grasps.corners)
+    assert labelimg2.sniff(bom)
+
+
+# -- sniffing ------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "text",
+    [
+        "<svg><object><bndbox/></object></svg>",
+        "<project><annotation><object><bndbox/></object></annotation></project>",
+        "<annotation><folder>x</folder></annotation>",
+        "<annotation><object><name>x</name></object></annotation>",
+        "<annotations><object><bndbox/></object></annotations>",
+        "not xml at all <annotation><object><bndbox>",
+        "",
+    ],
+)
+def test_sniff_refuses_other_xml(tmp_path, text):
+    p = tmp_path / "x.xml"
+    p.write_text(text)
+    assert not labelimg2.sniff(p) and not rolabelimg.sniff(p)
+
+
+def test_sniff_accepts_a_declaration_and_comments(tmp_path):
+    p = tmp_path / "x.xml"
+    p.write_text(
+        '<?xml version="1.0" encoding="utf-8"?>\n<!-- by hand -->\n'
+        + xml_text(one_ro(5, 5, 2, 2, 0))
+    )
+    assert labelimg2.sniff(p) and labelimg2.dialect_of(p) == "labelimg2"
+    s, _ = read_one(p)
+    assert len(s.grasps) == 1
+
+
+def test_find_is_recursive_and_ignores_backups(tmp_path):
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    for name in ("a/b/1.xml", "a/2.xml", "a/2.xml~", "a/3.txt"):
+        (tmp_path / name).write_text("x")
+    assert labelimg2.find(tmp_path) == [tmp_path / "a/2.xml", tmp_path / "a/b/1.xml"]
+
+
+# -- bad input -----------------------------------------------------------------------------------
+def test_syntax_error_names_file_and_line(tmp_path):
+    p = tmp_path / "bad.xml"
+    p.write_text("<annotation>\n\t<object>\n\t\t<name>x</nam>\n\t</object>\n</annotation>\n")
+    with pytest.raises(DataError) as e:
+        read_one(p)
+    assert e.value.file == str(p) and e.value.line == 3 and "syntax" in e.value.message
+
+
+def test_empty_file(tmp_path):
+    for data in (b"", b"  \n", b"\xef\xbb\xbf"):
+        p = tmp_path / "e.xml"
+        p.write_bytes(data)
+        with pytest.raises(DataError, match="empty file") as e:
+            read_one(p)
+        assert e.value.file == str(p)
+
+
+def test_root_must_be_annotation(tmp_path):
+    p = tmp_path / "x.xml"
+    p.write_text("<config>\n<a/>\n</config>")
+    with pytest.raises(DataError, match="not <annotation>"):
+        read_one(p)
+
+
+# xml_text's layout: 9 head lines, then 14 lines an object; the second object starts on line
+# 24 and its <cx> is on line 30, <cy> on 31.
+BAD_OBJECTS = [
+    # (robndbox values, reason, line of the skip)
+    (["", "50", "40", "20", "0"], "<robndbox> <cx> is empty, not a number", 30),
+    (["abc", "50", "40", "20", "0"], "<robndbox> <cx> is 'abc', not a number", 30),
+    (["100", "nan", "40", "20", "0"], "<robndbox> <cy> is not a finite number", 24),
+    (["100", "50", "0", "20", "0"], "<robndbox> size w=0 h=20 is not positive", 24),
+    (["100", "50", "40", "-3", "0"], "<robndbox> size w=40 h=-3 is not positive", 24),
+]
+
+
+@pytest.mark.parametrize("values,reason,line", BAD_OBJECTS)
+def test_bad_object_is_a_skip_with_its_line(tmp_path, values, reason, line):
+    good = ("robndbox", "g", ["1", "2", "3", "4", "0"], 0)
+    p = write_xml(tmp_path, "a.xml", [good, ("robndbox", "bad", values, 0), good])
+    lines = p.read_text().splitlines()
+    assert lines[23] == "\t<object>" and lines[29] == f"\t\t\t<cx>{values[0]}</cx>"
+    s, skips = read_one(p)
+    assert len(s.grasps) == 2 and list(s.grasps.name) == ["g", "g"]
+    assert skips == [Skip(str(p), reason, line)]
+
+
+def test_missing_cx_is_a_skip_on_the_object_line(tmp_path):
+    p = write_xml(tmp_path, "a.xml", [("robndbox", "g", ["1", "2", "3", "4", "0"], 0)])
+    p.write_text(p.read_text().replace("\t\t\t<cx>1</cx>\n", ""))
+    s, skips = read_one(p)
+    assert len(s.grasps) == 0 and len(skips) == 1
+    assert skips[0].reason == "<robndbox> has no <cx>" and skips[0].line == 10
+    assert p.read_text().splitlines()[9] == "\t<object>"
+
+
+def test_bad_bndbox_and_boxless_objects(tmp_path):
+    p = write_xml(
+        tmp_path,
+        "a.xml",
+        [
+            ("bndbox", "b", ["10", "10", "10", "20"], 0),
+            ("bndbox", "c", ["10", "10", "5.5", "20"], 0),
+        ],
+    )
+    p.write_text(
+        p.read_text().replace("</annotation>", "\t<object><name>z</name></object>\n</annotation>")
+    )
+    s, skips = read_one(p)
+    assert len(s.grasps) == 0
+    assert [k.reason for k in skips] == [
+        "<bndbox> 10,10 to 10,20 has no positive size",
+        "<bndbox> 10,10 to 5.5,20 has no positive size",
+        "object has neither <robndbox> nor <bndbox>",
+    ]
+
+
+def test_angle_above_two_pi_suggests_degrees(tmp_path):
+    p = write_xml(
+        tmp_path,
+        "a.xml",
+        [
+            ("robndbox", "g", ["1", "2", "3", "4", "0.5"], 0),
+            ("robndbox", "g", ["1", "2", "3", "4", "120"], 0),
+        ],
+    )
+    with pytest.raises(DataError) as e:
+        read_one(p)
+    assert "--angle-unit deg" in e.value.message and e.value.file == str(p)
+    assert p.read_text().splitlines()[e.value.line - 1].strip() == "<angle>120</angle>"
+    # 2π written to 6 decimals (6.283185) and a hair above are still radians
+    p2 = write_xml(tmp_path, "b.xml", one_ro(1, 2, 3, 4, 6.2831859))
+    s, _ = read_one(p2)
+    assert s.grasps.theta[0] == pytest.approx(6.2831859 - 2 * math.pi, abs=1e-9)
+
+
+def test_filename_with_path_components_is_refused(tmp_path):
+    for bad in ("../../x", "..", "sub/x.png", "C:\\img\\x.png", "/etc/passwd"):
+        p = write_xml(tmp_path, "a.xml", one_ro(5, 5, 2, 2, 0), filename=bad)
+        with pytest.raises(DataError, match="path components") as e:
+            read_one(p)
+        assert e.value.file == str(p) and e.value.line == 3
+
+
+def _xxe(tmp_path: Path) -> tuple[Path, str]:
+    secret = tmp_path / "secret.txt"
+    secret.write_text("TOPSECRET-CONTENT")
+    p = tmp_path / "src" / "x.xml"
+    p.parent.mkdir()
+    p.write_text(
+        '<?xml version="1.0"?>\n'
+        f'<!DOCTYPE annotation [<!ENTITY xxe SYSTEM "file://{secret}">]>\n'
+        + xml_text(one_ro(5, 5, 2, 2, 0, name="&xxe;"))
+        .replace("&amp;xxe;", "&xxe;")
+        .replace("<filename>img.png", "<filename>&xxe;")
+    )
+    return p, "TOPSECRET-CONTENT"
+
+
+def test_xxe_is_refused_and_never_read(tmp_path):
+    p, secret = _xxe(tmp_path)
+    with pytest.raises(DataError, match="declares XML entities") as e:
+        read_one(p)
+    assert e.value.file == str(p) and e.value.line == 2 and secret not in str(e.value)
+    # through the command: exit 1, the secret in no output and no file written
+    dst = tmp_path / "dst"
+    r = CliRunner().invoke(
+        main, ["convert", str(p.parent), str(dst), "--from", "labelimg2", "--to", "labelimg2"]
+    )
+    assert r.exit_code == 1 and secret not in r.output and "declares XML entities" in r.output
+    assert not dst.exists()
+
+
+def test_entities_refused_in_utf16_too(tmp_path):
+    p, secret = _xxe(tmp_path)
+    q = tmp_path / "x16.xml"
+    q.write_bytes(p.read_text().replace('encoding="utf-8"', "").encode("utf-16"))
+    with pytest.raises(DataError, match="declares XML entities") as e:
+        read_one(q)
+    assert secret not in str(e.value)
+
+
+def test_billion_laughs_refused_quickly(tmp_path):
+    ents = ['<!ENTITY lol0 "lol">'] + [
+        f'<!ENTITY lol{i} "{("&lol" + str(i - 1) + ";") * 10}">' for i in range(1, 10)
+    ]
+    p = tmp_path / "bomb.xml"
+    p.write_text(
+        '<?xml version="1.0"?>\n<!DOCTYPE annotation [\n'
+        + "\n".join(ents)
+        + "\n]>\n<annotation><object><name>&lol9;</name></object></annotation>\n"
+    )
+    t0 = time.perf_counter()
+    with pytest.raises(DataError, match="declares XML entities"):
+        read_one(p)
+    assert time.perf_counter() - t0 < 1.0
+
+
+def test_undeclared_entity_and_external_dtd_are_not_followed(tmp_path):
+    secret = tmp_path / "secret.dtd"
+    secret.write_text('<!ENTITY leak "TOPSECRET">')
+    p = tmp_path / "a.xml"
+    p.write_text(
+        f'<!DOCTYPE annotation SYSTEM "file://{secret}">\n'
+        + xml_text(one_ro(5, 5, 2, 2, 0, name="&leak;")).replace("&amp;", "&")
+    )
+    with pytest.raises(DataError, match="declared outside the file") as e:
+        read_one(p)  # the external DTD is never loaded, so &leak; stays unresolved
+    assert "TOPSECRET" not in str(e.value)
+
+
+def test_bad_size_value(tmp_path):
+    p = write_xml(tmp_path, "a.xml", one_ro(5, 5, 2, 2, 0))
+    p.write_text(p.read_text().replace("<width>640</width>", "<width>wide</width>"))
+    with pytest.raises(DataError, match="<width>") as e:
+        read_one(p)
+    assert e.value.line == 5
+
+
+def test_registry_read_reports_skips_with_files(tmp_path):
+    write_xml(tmp_path, "a.xml", [("robndbox", "g", ["1", "2", "0", "4", "0"], 0)])
+    write_xml(tmp_path, "b.xml", one_ro(5, 5, 2, 2, 0))
+    ds = converters.read(tmp_path, "labelimg2")
+    assert ds.n_grasps == 1 and ds.n_skipped == 1
+    assert ds.skips[0].file == str(tmp_path / "a.xml")
+
+
+def test_options_are_checked(tmp_path):
+    from graspdata.errors import UsageError
+
+    p = write_xml(tmp_path, "a.xml", one_ro(5, 5, 2, 2, 0))
+    with pytest.raises(UsageError):
+        read_one(p, angle_unit="grad")
+    with pytest.raises(UsageError):
+        converters.write(Dataset([]), tmp_path / "o", "labelimg2", WriteOptions(opening_edge="x"))
+
+
+def test_inputs_are_not_modified(tmp_path, corpus):
+    f = corpus / "rolabelimg/roLabelImg-demo/demo.xml"
+    before = (f.read_bytes(), os.stat(f).st_mtime_ns)
+    read_one(f)
+    assert (f.read_bytes(), os.stat(f).st_mtime_ns) == before
