@@ -342,15 +342,16 @@ def test_sniff(tmp_path, corpus):
 
 
 def test_number_format_by_hand():
-    c = np.array([[1.0, 2.5], [-0.0000001, 1e20], [3.1234567, 100], [0.000012, -7]])
-    # 1.0 → "1"; -1e-7 rounds to -0 → "0"; 1e20 without exponent; 3.1234567 → 6 decimals;
-    # 0.000012 would be "1.2e-05" in Python's repr: written in full
-    assert (
-        cornell.format_rectangles(c)
-        == "1 2.5\n0 100000000000000000000\n3.123457 100\n0.000012 -7\n"
-    )
-    assert cornell.format_rectangles(c[[0, 2, 3, 1]] * 0 + [[10, 20.5]], "original") == (
-        "10 20.5 \r\n10 20.5 \r\n10 20.5 \r\n10 20.5\r\n"
+    c = np.array([[1.0, 2.5], [-0.0, 1e20], [1 / 3, 100], [0.000012, -7]])
+    # 1.0 → "1" (no decimal point); -0.0 → "0"; 1e20 and 0.000012 without an exponent
+    # (Python's repr would say "1e+20" and "1.2e-05"); 1/3 with every digit it needs to come
+    # back as the same float
+    expect = "1 2.5\n0 100000000000000000000\n0.3333333333333333 100\n0.000012 -7\n"
+    assert cornell.format_rectangles(c) == expect
+    # 254.445 and 286.999 (Cornell's 3 decimals) are written as they were read
+    q = np.array([[251, 254.445], [248, 279], [196, 272], [199, 286.999]])
+    assert cornell.format_rectangles(q, "original") == (
+        "251 254.445 \r\n248 279 \r\n196 272 \r\n199 286.999\r\n"
     )
 
 
@@ -403,7 +404,7 @@ def test_format_parse_round_trip(quads, style):
         assert not ("." in tok and tok.endswith("0")) and not tok.endswith(".")
     back, firsts, skips = cornell.parse_rectangles(text, "x")
     assert not skips
-    np.testing.assert_allclose(back, quads, rtol=0, atol=5.01e-7)
+    np.testing.assert_array_equal(back, quads + 0.0)  # the very same floats (-0.0 read as 0)
     np.testing.assert_array_equal(firsts, 1 + 4 * np.arange(len(quads)))
 
 
@@ -468,7 +469,7 @@ def test_write_read_round_trip_files(quads, labels):
         assert rep.grasps == len(quads) and rep.files == int(lab.any()) + int((~lab).any())
         (back,) = converters.read(Path(tmp), "cornell").samples
     order = np.argsort(~lab, kind="stable")  # positives are read first, then negatives
-    np.testing.assert_allclose(back.grasps.corners, quads[order], rtol=0, atol=5.01e-7)
+    np.testing.assert_array_equal(back.grasps.corners, quads[order])
     np.testing.assert_array_equal(back.grasps.label, lab[order])
 
 

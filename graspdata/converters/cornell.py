@@ -301,21 +301,23 @@ def _template(n: int, style: str) -> str:
 
 
 def format_many(corner_sets: list[np.ndarray], style: str = "plain") -> list[str]:
-    """The text of one file per (N, 4, 2) corner array: values rounded to 6 decimals, integers
-    without a decimal point, no trailing zeros, never an exponent, "-0" written as "0".
-    ``style`` "plain" (LF) or "original" (CRLF, a trailing space after lines 1–3 of a group).
+    """The text of one file per (N, 4, 2) corner array. Each value is written with the fewest
+    digits that read back as the very same float (Python's shortest round-trip form), so
+    ``286.999`` stays ``286.999`` and a computed ``1/3`` keeps its 17 significant digits;
+    integers without a decimal point, never an exponent, ``-0`` as ``0``. ``style`` "plain"
+    (LF) or "original" (CRLF, a trailing space after lines 1–3 of each group).
 
-    All files are formatted as one string: a float rounded to 6 decimals prints (``str``, the
-    shortest round-trip form) with at most 6 decimals and no trailing zero, so only ``.0`` of
-    integers is left to cut; values whose ``str`` would use an exponent are formatted apart."""
+    All files are formatted as one string: ``str`` of a float has no trailing zero except the
+    ``.0`` of integers, which one ``replace`` per separator cuts; values whose ``str`` would
+    use an exponent (|v| < 1e-4 or ≥ 1e16) are formatted positionally, one by one."""
     if not corner_sets:
         return []
     sets = [np.asarray(c, dtype=np.float64).reshape(-1, 4, 2) for c in corner_sets]
-    v = np.round(np.concatenate([c.ravel() for c in sets]), 6) + 0.0  # + 0.0: -0.0 → 0.0
+    v = np.concatenate([c.ravel() for c in sets]) + 0.0  # + 0.0 turns -0.0 into 0.0
     values: list = v.tolist()
     a = np.abs(v)
     for i in np.flatnonzero((v != 0) & ((a < 1e-4) | (a >= 1e16))).tolist():
-        values[i] = f"{values[i]:.6f}".rstrip("0").rstrip(".")
+        values[i] = np.format_float_positional(values[i], unique=True, trim="-")
     text = "\x00".join(_template(len(c), style) for c in sets) % tuple(values)
     for sep in (" ", "\r", "\n") if style == "original" else (" ", "\n"):
         text = text.replace(".0" + sep, sep)
