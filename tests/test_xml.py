@@ -909,3 +909,26 @@ def test_inputs_are_not_modified(tmp_path, corpus):
     before = (f.read_bytes(), os.stat(f).st_mtime_ns)
     read_one(f)
     assert (f.read_bytes(), os.stat(f).st_mtime_ns) == before
+
+
+def test_two_images_of_one_name_do_not_overwrite_each_other(tmp_path):
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        cv2.imwrite(str(tmp_path / d / "rgb.png"), np.full((4, 4, 3), ord(d), np.uint8))
+    g = GraspSet.from_params([2], 2, 1, 1, 0)
+    ds = Dataset([Sample(d, g, image=tmp_path / d / "rgb.png") for d in ("a", "b")])
+    converters.write(ds, tmp_path / "o", "labelimg2")
+    a, _ = read_one(tmp_path / "o" / "a.xml")
+    b, _ = read_one(tmp_path / "o" / "b.xml")
+    assert a.image == tmp_path / "o" / "rgb.png" and b.image == tmp_path / "o" / "b.png"
+    assert cv2.imread(str(b.image))[0, 0, 0] == ord("b")
+    assert cv2.imread(str(a.image))[0, 0, 0] == ord("a")
+
+
+def test_sample_ids_with_folders_write_bare_filenames(tmp_path):
+    g = GraspSet.from_params([5], 5, 2, 2, 0)
+    ds = Dataset([Sample("sub/dir/s7", g, size=(9, 9))])
+    for d in ("labelimg2", "rolabelimg"):
+        converters.write(ds, tmp_path / d, d)
+        s, _ = read_one(tmp_path / d / "sub" / "dir" / "s7.xml")  # no path-component error
+        assert s.meta["filename"] == "s7"

@@ -132,7 +132,9 @@ def parse(path: Path) -> etree._Element:
         if ref is not None:
             raise DataError(
                 f"refers to entity {ref.text} declared outside the file: refused "
-                "(external DTDs are never loaded)", path, ref.sourceline,
+                "(external DTDs are never loaded)",
+                path,
+                ref.sourceline,
             )
     return root
 
@@ -695,12 +697,19 @@ def write(
         xml_path = safe_join(out, f"{s.id}.xml")
         image_name = None
         if s.image is not None:
-            image_name = Path(s.image).name
+            src = Path(s.image)
+            image_name = src.name
             dst = xml_path.parent / image_name
+            if placed.get(dst, src) != src:
+                # Another sample's image has this name here: name this one after its XML.
+                image_name = xml_path.stem + src.suffix
+                dst = xml_path.parent / image_name
+                if placed.get(dst, src) != src:
+                    raise DataError(f"two images would be written as {dst.name}", src)
             if dst not in placed:
-                if place_file(Path(s.image), dst, opts.images):
+                if place_file(src, dst, opts.images):
                     report.images += 1
-                placed[dst] = Path(s.image)
+                placed[dst] = src
         text = _render(
             s,
             g,
@@ -764,10 +773,10 @@ def _render(
         notes.no_size += 1
         size = (0, 0)
     if l2:
-        filename = image_name or meta.get("filename") or s.id
+        filename = image_name or meta.get("filename") or s.id.rsplit("/", 1)[-1]
         verified = ' verified="yes"' if meta.get("verified") else ""
     else:
-        stem = image_name or meta.get("filename") or s.id
+        stem = image_name or meta.get("filename") or s.id.rsplit("/", 1)[-1]
         root, ext = os.path.splitext(stem)
         filename = root if ext.lower() in IMAGE_EXTS else stem
         verified = ' verified="yes"' if meta.get("verified") else ' verified="no"'
