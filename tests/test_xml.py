@@ -932,3 +932,17 @@ def test_sample_ids_with_folders_write_bare_filenames(tmp_path):
         converters.write(ds, tmp_path / d, d)
         s, _ = read_one(tmp_path / d / "sub" / "dir" / "s7.xml")  # no path-component error
         assert s.meta["filename"] == "s7"
+
+
+def test_missing_names_are_written_as_grasp(tmp_path):
+    g = GraspSet.from_params([5, 6, 7], 5, 2, 2, 0, name=["", float("nan"), 3])
+    converters.write(Dataset([Sample("s", g, size=(9, 9))]), tmp_path / "o", "labelimg2")
+    assert [o["name"] for o in raw_objects(tmp_path / "o" / "s.xml")] == ["grasp", "grasp", "3"]
+
+
+def test_corrupt_jpeg_header_is_no_size(tmp_path):
+    p = tmp_path / "x.jpg"
+    p.write_bytes(b"\xff\xd8\xff\xe0\x00\x00" + b"\x00" * 20)  # segment length 0
+    assert voc_xml.image_header(p) is None
+    p.write_bytes(b"\xff\xd8\xff\xe0\x00\x10")  # truncated
+    assert voc_xml.image_header(p) is None

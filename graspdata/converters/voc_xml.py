@@ -586,6 +586,8 @@ def _jpeg_size(f) -> tuple[int, int, int] | None:
         if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
             continue
         (length,) = struct.unpack(">H", f.read(2))
+        if length < 2:
+            return None
         if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
             seg = f.read(6)
             h, w = struct.unpack(">HH", seg[1:5])
@@ -747,6 +749,15 @@ def write(
     return report
 
 
+def _name_text(name) -> str:
+    """A grasp name as text: None and NaN (an empty CSV cell) are no name."""
+    if isinstance(name, str):
+        return name
+    if name is None or (isinstance(name, float) and name != name):
+        return ""
+    return str(name)
+
+
 def _render(
     s: Sample,
     g: GraspSet,
@@ -800,8 +811,8 @@ def _render(
     ]
     cx, cy, w, h, a = params
     for i in range(len(g)):
-        name = g.name[i]
-        name = _clean(str(name), notes) if name else "grasp"
+        name = _name_text(g.name[i])
+        name = _clean(name, notes) if name else "grasp"
         if as_bb[i]:
             parts.append(
                 obj_t.format(
