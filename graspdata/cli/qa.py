@@ -1,0 +1,304 @@
+"""``graspdata stats``, ``validate`` and ``draw``: look at a dataset before trusting it."""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+from pathlib import Path
+
+import click
+
+from .. import converters
+from ..converters.base import ReadOptions
+from ..errors import UsageError
+from .common import EXIT_DATA, echo_json, handle_errors, jobs_option, json_option
+
+
+def read_options(fn):
+    """--from and the reading options every QA command shares."""
+    opts = [
+        click.option(
+            "--from",
+            "src_fmt",
+            type=click.Choice(list(converters.FORMATS)),
+            help="Format of DATA (default: detected).",
+        ),
+        click.option(
+            "--angle-unit",
+            type=click.Choice(["rad", "deg"]),
+            default="rad",
+            show_default=True,
+            help="Unit of XML <angle> values.",
+        ),
+        click.option(
+            "--opening-edge",
+            type=click.Choice(["w", "h"]),
+            default="w",
+            show_default=True,
+            help="XML edge drawn along the gripper opening (h: swap w/h).",
+        ),
+        click.option(
+            "--cornell-edge",
+            type=click.Choice(["first", "literal"]),
+            default="first",
+            show_default=True,
+            help="Cornell: first edge = opening (GG-CNN), or the readme's literal reading.",
+        ),
+    ]
+    for o in reversed(opts):
+        fn = o(fn)
+
+    @functools.wraps(fn)
+    def wrapper(*args, angle_unit, opening_edge, cornell_edge, **kwargs):
+        ro = ReadOptions(
+            angle_unit=angle_unit, opening_edge=opening_edge, cornell_edge=cornell_edge
+        )
+        return fn(*args, read_opts=ro, **kwargs)
+
+    return wrapper
+
+
+@click.command()
+@click.argument("data", type=click.Path(exists=True, path_type=Path))
+@read_options
+@jobs_option
+@json_option
+@handle_errors
+def stats(
+    data: Path, src_fmt: str | None, read_opts: ReadOptions, jobs: int, as_json: bool
+) -> None:
+    """Summarise DATA: samples, grasps per sample, positives / negatives, w, h and θ
+    distributions (terminal histograms), how far quads are from rectangles, what the reader
+    skipped."""
+    from ..qa import render_histogram
+    from ..qa import stats as compute
+
+    ds = converters.read(data, src_fmt, read_opts, jobs)
+    st = compute(ds)
+    st["path"] = str(data)
+    if as_json:
+        echo_json(st)
+        return
+    per = st["grasps_per_sample"]
+    lines = [
+        f"{data} ({st['format']})",
+        f"  samples {st['samples']}  grasps {st['grasps']}  positive {st['positives']}  "
+        f"negative {st['negatives']}",
+        f"  grasps per sample: min {per['min']}  median {per['median']:g}  max {per['max']}"
+        f"  (samples without grasps: {st['samples_without_grasps']})",
+        f"  images {st['images']['with_image']}  depth {st['images']['with_depth']}  sizes "
+        + (", ".join(f"{k} ({v})" for k, v in st["images"]["sizes"].items()) or "unknown"),
+    ]
+    for key, title, fmt in (
+        ("w", "w: opening (px)", "{:8.1f}"),
+        ("h", "h: jaw (px)", "{:8.1f}"),
+        ("theta", "θ (degrees here; stored as radians in [0, π))", "{:8.1f}"),
+        ("non_rectangularity", "distance from a rectangle (px)", "{:8.3f}"),
+    ):
+        s = st["theta_deg"] if key == "theta" else st[key]
+        lines.append("")
+        if not s.get("n"):
+            lines.append(f"{title}: no values")
+            continue
+        lines.append(
+            f"{title}: median {s['median']:.3g}  mean {s['mean']:.3g}  "
+            f"min {s['min']:.3g}  max {s['max']:.3g}"
+        )
+        hist = st[key]["histogram"]
+        if key == "theta":  # degrees read better on a terminal: 15° bins
+            hist = {**st["theta"]["histogram"], "edges": [e * 180 / math.pi for e in hist["edges"]]}
+        lines.extend(render_histogram(hist, fmt=fmt))
+    if st["non_rectangularity"].get("n"):
+        lines.append(
+            f"  quads more than 1 px from a rectangle: {st['non_rectangularity']['over_1px']}"
+        )
+    sk = st["skipped"]
+    lines.append("")
+    lines.append(f"skipped by the reader: {sk['records']} record(s), {sk['grasps']} grasp(s)")
+    for reason, n in list(sk["by_reason"].items())[:10]:
+        lines.append(f"  {n:6d}  {reason}")
+    click.echo("\n".join(lines))
+
+
+@click.command()
+@click.argument("data", type=click.Path(exists=True, path_type=Path))
+@read_options
+@click.option(
+    "--tolerance",
+    type=click.FloatRange(0),
+    default=2.0,
+    show_default=True,
+    help="PX a kept quad may be from a rectangle before it is reported.",
+)
+@click.option(
+    "--decode", is_flag=True, help="Decode every image (default: read image headers only)."
+)
+@click.option(
+    "--fail-on",
+    type=click.Choice(["error", "warning"]),
+    default="error",
+    show_default=True,
+    help="Lowest level that makes the exit status 1.",
+)
+@json_option
+@handle_errors
+def validate(
+    data: Path,
+    src_fmt: str | None,
+    read_opts: ReadOptions,
+    tolerance: float,
+    decode: bool,
+    fail_on: str,
+    as_json: bool,
+) -> None:
+    """List every problem in DATA with its file (and line): unreadable files or images,
+    skipped records, centres outside the image, degenerate grasps, quads far from a
+    rectangle, duplicates, w/h swapped against the majority, angles that look like the other
+    unit. Exit 1 when anything at error level (or --fail-on level) is found."""
+    from ..qa import CODES, ERROR, WARNING, count_levels, read_for_validation
+    from ..qa import validate as check
+
+    ds, problems = read_for_validation(data, src_fmt, read_opts)
+    problems += check(ds, tolerance, decode, read_opts.angle_unit)
+    counts = count_levels(problems)
+    failed = counts[ERROR] > 0 or (fail_on == WARNING and counts[WARNING] > 0)
+    if as_json:
+        echo_json(
+            {
+                "path": str(data),
+                "format": ds.format,
+                "samples": len(ds),
+                "errors": counts[ERROR],
+                "warnings": counts[WARNING],
+                "problems": [p.to_dict() for p in problems],
+                "codes": CODES,
+            }
+        )
+    else:
+        for p in problems:
+            click.echo(str(p))
+        click.echo(
+            f"{data} ({ds.format}): {len(ds)} samples, {counts[ERROR]} error(s), "
+            f"{counts[WARNING]} warning(s)",
+            err=bool(problems),
+        )
+    if failed:
+        sys.exit(EXIT_DATA)
+
+
+@click.command()
+@click.argument("data", type=click.Path(exists=True, path_type=Path))
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="Folder for the PNGs (one per sample, plus contact_sheet.png).",
+)
+@read_options
+@click.option(
+    "--limit", type=click.IntRange(1), default=None, help="Draw only the first N samples."
+)
+@click.option(
+    "--preds",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help='Predictions JSON ({"predictions": [{"image", "grasps": [...]}]}): ground '
+    "truth blue, top predictions red.",
+)
+@click.option(
+    "--top",
+    type=click.IntRange(1),
+    default=1,
+    show_default=True,
+    help="With --preds: how many of the best-scoring predictions to draw.",
+)
+@click.option("--no-negatives", is_flag=True, help="Leave negative grasps out.")
+@click.option(
+    "--sheet/--no-sheet", default=True, show_default=True, help="Also write contact_sheet.png."
+)
+@click.option(
+    "--sheet-cols",
+    type=click.IntRange(1),
+    default=4,
+    show_default=True,
+    help="Columns of the contact sheet.",
+)
+@click.option(
+    "--sheet-max",
+    type=click.IntRange(1),
+    default=48,
+    show_default=True,
+    help="Samples on the contact sheet (the first N drawn).",
+)
+@click.option("--overwrite", is_flag=True, help="Replace a non-empty OUT.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
+@json_option
+@handle_errors
+def draw(
+    data: Path,
+    out: Path,
+    src_fmt: str | None,
+    read_opts: ReadOptions,
+    limit: int | None,
+    preds: Path | None,
+    top: int,
+    no_negatives: bool,
+    sheet: bool,
+    sheet_cols: int,
+    sheet_max: int,
+    overwrite: bool,
+    quiet: bool,
+    as_json: bool,
+) -> None:
+    """Draw each sample's grasps into OUT/<id>.png: jaw edges red, opening edges green, centre
+    yellow (negatives: magenta jaws, grey opening). With --preds: ground truth blue, the top
+    predictions red, as in G-RCenterNet's Figure 9."""
+    from ..outputs import atomic_write_bytes, check_src_dst, safe_join, staged_dir
+    from ..viz import contact_sheet, draw_sample, encode_png, match_predictions, read_predictions
+
+    check_src_dst(data, out)
+    ds = converters.read(data, src_fmt, read_opts)
+    samples = ds.samples[:limit] if limit else ds.samples
+    if not samples:
+        raise UsageError(f"{data}: no samples to draw")
+    pred_map = read_predictions(preds) if preds is not None else None
+    notes, thumbs, captions, written = [], [], [], []
+    unmatched = 0
+    step = max(1, len(samples) // 10)
+    with staged_dir(out, overwrite) as stage:
+        for i, s in enumerate(samples):
+            p = None
+            if pred_map is not None:
+                p = match_predictions(s, pred_map)
+                if p is None:
+                    unmatched += 1
+                    from ..schema import GraspSet
+
+                    p = GraspSet.empty()
+            img, why = draw_sample(s, p, top, negatives=not no_negatives)
+            if why:
+                notes.append(f"{s.id}: {why} (drawn on a blank canvas)")
+            rel = f"{s.id}.png"
+            atomic_write_bytes(safe_join(stage, rel), encode_png(img))
+            written.append(rel)
+            if sheet and len(thumbs) < sheet_max:
+                thumbs.append(img)
+                captions.append(s.id)
+            if not quiet and ((i + 1) % step == 0 or i + 1 == len(samples)):
+                click.echo(f"draw: {i + 1}/{len(samples)}", err=True)
+        if sheet:
+            atomic_write_bytes(
+                stage / "contact_sheet.png", encode_png(contact_sheet(thumbs, captions, sheet_cols))
+            )
+    if unmatched:
+        notes.append(f"{unmatched} sample(s) have no predictions in {preds}")
+    if as_json:
+        echo_json({"out": str(out), "drawn": len(written), "contact_sheet": sheet, "notes": notes})
+    else:
+        click.echo(
+            f"drew {len(written)} sample(s) into {out}"
+            + (" (+ contact_sheet.png)" if sheet else "")
+        )
+        for n in notes:
+            click.echo(f"note: {n}", err=True)
