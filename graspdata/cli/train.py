@@ -6,6 +6,7 @@ torch is imported inside the command bodies only, so ``graspdata --help`` stays 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import click
@@ -26,7 +27,8 @@ def _read(path: Path, fmt: str | None, what: str):
     msg = f"{what}: {len(ds)} samples, {ds.n_grasps} grasps ({ds.format})"
     if ds.skips:
         msg += f"; {ds.n_skipped} records skipped, e.g. {ds.skips[0]}"
-    click.echo(msg, err=True)
+    if os.environ.get("RANK", "0") == "0":  # under torchrun, say it once
+        click.echo(msg, err=True)
     return ds
 
 
@@ -139,6 +141,12 @@ def _read(path: Path, fmt: str | None, what: str):
     help="IoU of the validation metric (see graspdata score).",
 )
 @click.option("--seed", type=int, help="Seed for init, shuffling, splits and augmentation (0).")
+@click.option(
+    "--cache/--no-cache",
+    default=None,
+    help="Decode and letterbox all images once, up front, and keep them in memory "
+    "(default on; off for data sets larger than memory: then decoded every epoch).",
+)
 @click.option("--workers", type=click.IntRange(0), help="DataLoader worker processes (0).")
 @click.option(
     "--threads",

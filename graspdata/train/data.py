@@ -124,6 +124,14 @@ class GraspTorchDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.samples)
 
+    def preload(self, progress: Callable[[int, int], None] | None = None) -> None:
+        """Decode and letterbox every image now (so an unreadable one fails before training,
+        naming its file, and DataLoader workers share the cache)."""
+        for i in range(len(self.samples)):
+            self.letterbox(i)
+            if progress is not None:
+                progress(i + 1, len(self.samples))
+
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
 
@@ -149,6 +157,11 @@ class GraspTorchDataset(torch.utils.data.Dataset):
         if self.augment is not None:
             seed = int(np.random.SeedSequence([self.seed, self.epoch, i]).generate_state(1)[0])
             img, g = self.augment(img, g, seed)
+            if img.shape[:2] != (self.size, self.size):
+                raise DataError(
+                    f"the augmentation pipeline changed the image size to {img.shape[1]}×"
+                    f"{img.shape[0]}; it must keep {self.size}×{self.size}"
+                )
         out = self.size // self.targets.stride
         t = build_targets(g, (out, out), self.targets)
         item = {k: torch.from_numpy(v) for k, v in t.items()}

@@ -50,6 +50,17 @@ def all_sum(values: list[float], info: DistInfo) -> list[float]:
     return t.tolist()
 
 
+def sync_buffers(module: torch.nn.Module, info: DistInfo) -> None:
+    """Average floating-point buffers (BatchNorm running statistics) over ranks, so that every
+    rank evaluates and saves the same model. Parameters are already equal under DDP."""
+    if not info.enabled:
+        return
+    for b in module.buffers():
+        if b.is_floating_point():
+            tdist.all_reduce(b.data)
+            b.data /= info.world
+
+
 def barrier(info: DistInfo) -> None:
     if info.enabled:
         tdist.barrier()

@@ -240,6 +240,12 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
     aug = GraspAugment(cfg.augment_pipeline) if cfg.augment else None
     train_ds = GraspTorchDataset(train_samples, cfg.input_size, tcfg, aug, cfg.seed)
     val_ds = GraspTorchDataset(val_samples, cfg.input_size, tcfg) if val_samples else None
+    if cfg.cache:
+        for name, d in (("training", train_ds), ("validation", val_ds)):
+            if d is not None:
+                d.preload(_progress(say, f"decoding {name} images"))
+    else:
+        train_ds.cache = False
     sampler = torch.utils.data.DistributedSampler(
         train_ds, num_replicas=info.world, rank=info.rank, shuffle=True, seed=cfg.seed
     )
@@ -320,15 +326,19 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
         }
 
     def make_row(epoch: float, parts: dict, n_parts: int, lr: float, validate: bool) -> dict:
-        n = max(n_parts, 1)
+        keys = ("total", "hm", "off", "size", "angle")
+        sums = dist.all_sum([float(parts[k]) for k in keys] + [n_parts], info)  # mean over ranks
+        n = max(sums[-1], 1)
         row = {
             "epoch": epoch,
             "step": state.step,
             "time_s": round(time.perf_counter() - t0, 2),
             "lr": lr,
-            "loss": float(parts["total"]) / n,
         }
-        row.update({k: float(parts[k]) / n for k in ("hm", "off", "size", "angle")})
+        row.update(
+            {("loss" if k == "total" else k): v / n for k, v in zip(keys, sums[:-1], strict=True)}
+        )
+        dist.sync_buffers(model, info)
         if validate and val_ds is not None:
             row.update(evaluate(model, val_ds, info, cfg, max(1, per_rank * 2)))
         return row
@@ -397,6 +407,17 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
         )
     dist.barrier(info)
     return summary()
+
+
+def _progress(say, what: str) -> Callable[[int, int], None]:
+    t = [time.perf_counter()]
+
+    def show(i: int, n: int) -> None:
+        if i == n or time.perf_counter() - t[0] > 10:
+            say(f"  {what}: {i}/{n}")
+            t[0] = time.perf_counter()
+
+    return show
 
 
 def _announce(say, row: dict, cfg: TrainConfig) -> None:

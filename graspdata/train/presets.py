@@ -30,6 +30,7 @@ class TrainConfig:
     augment_pipeline: str | None = None  # albumentations JSON (graspdata augment --pipeline)
     seed: int = 0
     workers: int = 0
+    cache: bool = True  # decode + letterbox every image once, up front, kept in memory
     threads: int | None = None
     val_every: int = 1
     val_every_steps: int | None = None

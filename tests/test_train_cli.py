@@ -1,0 +1,267 @@
+"""`graspdata train` / `predict` end to end on sample_data (smoke preset), then `score`;
+resume; torchrun DDP on CPU; bad input with clear errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from click.testing import CliRunner  # noqa: E402
+
+from graspdata.cli import main  # noqa: E402
+
+RUN_FILES = {"best.pt", "config.json", "last.pt", "log.csv", "log.json"}
+
+
+def run_cli(*args: str) -> tuple[int, str]:
+    r = CliRunner().invoke(main, [str(a) for a in args])
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        raise r.exception
+    return r.exit_code, r.output
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory) -> Path:
+    """One smoke training on sample_data/cornell (12 images: 9 train / 3 validate)."""
+    repo = Path(__file__).resolve().parents[1]
+    run = tmp_path_factory.mktemp("train") / "run"
+    code, out = run_cli(
+        "train",
+        repo / "sample_data" / "cornell",
+        "--out",
+        run,
+        "--preset",
+        "smoke",
+        "--threads",
+        "1",
+        "--json",
+    )
+    assert code == 0, out
+    return run
+
+
+def test_train_predict_score_end_to_end(smoke_run, sample_data, tmp_path):
+    assert {p.name for p in smoke_run.iterdir()} == RUN_FILES
+    log = json.loads((smoke_run / "log.json").read_text())
+    assert [r["epoch"] for r in log["history"]] == [1, 2]  # smoke: 2 epochs
+    assert log["config"]["model"] == {
+        "backbone": "resnet18",
+        "attention": "eca-cbam",
+        "decoder": "gsconv",
+        "angle_encoding": "sincos",
+        "head_channels": 64,
+    }
+    rows = (smoke_run / "log.csv").read_text().splitlines()
+    assert rows[0].startswith("epoch,step,time_s,lr,loss,hm,off,size,angle,val_acc")
+    assert len(rows) == 3 and all(0 <= float(r.split(",")[9]) <= 1 for r in rows[1:])
+
+    preds = tmp_path / "preds.json"
+    code, out = run_cli(
+        "predict",
+        smoke_run / "best.pt",
+        sample_data / "cornell",
+        "--out",
+        preds,
+        "--top-k",
+        "5",
+        "--threads",
+        "1",
+    )
+    assert code == 0, out
+    doc = json.loads(preds.read_text())
+    assert set(doc) == {"predictions"}
+    assert [e["image"] for e in doc["predictions"]] == [f"pcd{i:04d}" for i in range(12)]
+    for e in doc["predictions"]:
+        assert set(e) == {"image", "grasps"} and len(e["grasps"]) == 5
+        for g in e["grasps"]:
+            assert set(g) == {"x", "y", "w", "h", "theta", "score"}
+            # centres inside the 320×240 image (letterbox padding is never a peak)
+            assert -4 <= g["x"] < 324 and -4 <= g["y"] < 244 and 0 <= g["theta"] < 3.1416
+        scores = [g["score"] for g in e["grasps"]]
+        assert scores == sorted(scores, reverse=True)
+
+    code, out = run_cli("score", preds, "--gt", sample_data / "cornell", "--json")
+    assert code == 0, out
+    rep = json.loads(out[out.index("{") :])
+    assert rep["images"] == 12 and rep["predictions"]["grasps"] == 60
+
+    # images instead of a dataset: ids are the file names, which score also resolves
+    imgs = tmp_path / "imgs"
+    imgs.mkdir()
+    for i in (0, 1):
+        shutil.copy(sample_data / "cornell" / f"pcd000{i}r.png", imgs)
+    code, out = run_cli(
+        "predict",
+        smoke_run / "best.pt",
+        imgs,
+        "--out",
+        tmp_path / "p2.json",
+        "--top-k",
+        "1",
+        "--threads",
+        "1",
+    )
+    assert code == 0, out
+    doc2 = json.loads((tmp_path / "p2.json").read_text())
+    assert [e["image"] for e in doc2["predictions"]] == ["pcd0000r.png", "pcd0001r.png"]
+    # same network, same image: the same top grasp as in the dataset run
+    assert doc2["predictions"][0]["grasps"][0] == doc["predictions"][0]["grasps"][0]
+
+
+def test_resume_continues_and_refuses_other_architecture(sample_data, tmp_path):
+    run = tmp_path / "run"
+    base = (
+        "train",
+        sample_data / "cornell",
+        "--out",
+        run,
+        "--preset",
+        "smoke",
+        "--threads",
+        "1",
+        "--no-augment",
+    )
+    assert run_cli(*base, "--epochs", "1")[0] == 0
+    code, out = run_cli(*base, "--epochs", "2", "--resume")
+    assert code == 0, out
+    hist = json.loads((run / "log.json").read_text())["history"]
+    assert [r["epoch"] for r in hist] == [1, 2] and hist[1]["step"] == 6  # 3 steps an epoch
+    code, out = run_cli(*base, "--epochs", "3", "--resume", "--decoder", "conv")
+    assert code == 2 and "was trained as" in out and "'decoder': 'gsconv'" in out
+    code, out = run_cli(*base, "--epochs", "3")
+    assert code == 2 and "not empty" in out  # never silently overwrites a run
+
+
+def test_torchrun_two_processes_agree_and_only_rank0_writes(smoke_run, sample_data, tmp_path):
+    torchrun = Path(sys.executable).with_name("torchrun")
+    if not torchrun.exists():
+        pytest.fail(f"torchrun not found beside {sys.executable}")
+    run = tmp_path / "ddp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    p = subprocess.run(
+        [
+            str(torchrun),
+            "--standalone",
+            "--nproc_per_node",
+            "2",
+            "-m",
+            "graspdata",
+            "train",
+            str(sample_data / "cornell"),
+            "--out",
+            str(run),
+            "--preset",
+            "smoke",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    err = p.stderr
+    assert "2 process(es) on cpu" in err
+    # one digest line per rank, identical weights and accuracy
+    digests = sorted(line.split(": ", 1)[1] for line in err.splitlines() if "/2: weights" in line)
+    assert len(digests) == 2 and digests[0] == digests[1], err[-2000:]
+    # epoch lines come from rank 0 only; the same files as a single process, nothing else
+    assert sum(line.startswith("epoch ") for line in err.splitlines()) == 2
+    assert {q.name for q in run.iterdir()} == {q.name for q in smoke_run.iterdir()}
+    ddp_log = json.loads((run / "log.json").read_text())
+    one_log = json.loads((smoke_run / "log.json").read_text())
+    assert ddp_log["world_size"] == 2 and one_log["world_size"] == 1
+    assert [set(r) for r in ddp_log["history"]] == [set(r) for r in one_log["history"]]
+    # global batch 4 = 2 × 2: the same number of steps per epoch as one process
+    assert [r["step"] for r in ddp_log["history"]] == [r["step"] for r in one_log["history"]]
+
+
+def test_help_does_not_import_torch():
+    code = (
+        "import sys\n"
+        "from click.testing import CliRunner\n"
+        "from graspdata.cli import main\n"
+        "for c in (['--help'], ['train', '--help'], ['predict', '--help']):\n"
+        "    assert CliRunner().invoke(main, c).exit_code == 0\n"
+        "assert 'torch' not in sys.modules, 'torch imported'\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+
+
+# -- bad input -------------------------------------------------------------------------------
+def test_dataset_without_positive_grasps(sample_data, tmp_path):
+    data = tmp_path / "neg_only"
+    data.mkdir()
+    for i in range(3):
+        shutil.copy(sample_data / "cornell" / f"pcd000{i}r.png", data)
+        shutil.copy(sample_data / "cornell" / f"pcd000{i}cneg.txt", data)
+    code, out = run_cli(
+        "train", data, "--out", tmp_path / "run", "--preset", "smoke", "--split", "none"
+    )
+    assert code == 1 and "no positive grasps" in out, out
+    assert not (tmp_path / "run").exists()
+
+
+def test_unreadable_image(sample_data, tmp_path):
+    data = tmp_path / "data"
+    shutil.copytree(sample_data / "cornell", data)
+    (data / "pcd0004r.png").write_bytes(b"this is not a PNG")
+    code, out = run_cli(
+        "train", data, "--out", tmp_path / "run", "--preset", "smoke", "--threads", "1"
+    )
+    assert code == 1, out
+    assert "pcd0004r.png: cannot read image" in out
+
+
+def test_checkpoint_of_another_kind_or_architecture(smoke_run, sample_data, tmp_path):
+    # a bare backbone state dict is not a run checkpoint
+    bare = tmp_path / "resnet18.pth"
+    torch.save({"conv1.weight": torch.zeros(64, 3, 7, 7)}, bare)
+    code, out = run_cli("predict", bare, sample_data / "cornell", "--out", tmp_path / "p.json")
+    assert code == 1 and "not a graspdata G-RCenterNet checkpoint" in out
+    # a checkpoint whose weights belong to another architecture than it names
+    ck = torch.load(smoke_run / "best.pt", weights_only=True)
+    ck["model_config"]["decoder"] = "conv"
+    bad = tmp_path / "other.pt"
+    torch.save(ck, bad)
+    code, out = run_cli("predict", bad, sample_data / "cornell", "--out", tmp_path / "p.json")
+    assert code == 1 and "other.pt: checkpoint weights do not fit" in out
+    assert not (tmp_path / "p.json").exists()
+    # not a checkpoint at all
+    junk = tmp_path / "junk.pt"
+    junk.write_text("hello")
+    code, out = run_cli("predict", junk, sample_data / "cornell", "--out", tmp_path / "p.json")
+    assert code == 1 and "not a torch checkpoint" in out
+
+
+def test_bad_options(sample_data, tmp_path):
+    code, out = run_cli(
+        "train",
+        sample_data / "cornell",
+        "--out",
+        tmp_path / "r",
+        "--preset",
+        "smoke",
+        "--input-size",
+        "100",
+    )
+    assert code == 2 and "multiple of 32" in out
+    code, out = run_cli(
+        "train",
+        sample_data / "cornell",
+        "--out",
+        tmp_path / "r",
+        "--preset",
+        "smoke",
+        "--split",
+        "object",
+    )
+    assert code == 2 and "does not match --object-regex" in out
