@@ -9,14 +9,12 @@ lines are drawn without antialiasing, so every drawn pixel has exactly its colou
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .dataset import Sample
-from .errors import DataError
 from .schema import GraspSet
 
 RED = (255, 0, 0)
@@ -182,65 +180,3 @@ def encode_png(rgb: np.ndarray) -> bytes:
     if not ok:
         raise RuntimeError("PNG encoding failed")
     return buf.tobytes()
-
-
-def read_predictions(path: Path) -> dict[str, GraspSet]:
-    """Predictions by image id from ``{"predictions": [{"image": ID, "grasps": [{"x", "y",
-    "w", "h", "theta", "score"}]}]}`` (θ radians, our convention). Uses
-    :mod:`graspdata.predictions` when it offers ``read_predictions``; else reads that
-    documented layout itself."""
-    try:
-        from . import predictions as _p  # the metrics engineer's reader, where present
-
-        reader = getattr(_p, "read_predictions", None)
-    except ImportError:
-        reader = None
-    if reader is not None:
-        got = reader(Path(path))
-        if isinstance(got, dict):
-            return got
-    return _read_predictions_json(Path(path))
-
-
-def _read_predictions_json(path: Path) -> dict[str, GraspSet]:
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise DataError(f"cannot read predictions: {e}", path) from None
-    except json.JSONDecodeError as e:
-        raise DataError(f"not JSON: {e.msg}", path, e.lineno) from None
-    items = doc.get("predictions") if isinstance(doc, dict) else None
-    if not isinstance(items, list):
-        raise DataError('expected an object with a "predictions" list', path)
-    out: dict[str, GraspSet] = {}
-    keys = ("x", "y", "w", "h", "theta")
-    for n, item in enumerate(items):
-        if not isinstance(item, dict) or "image" not in item:
-            raise DataError(f'prediction {n}: needs "image" and "grasps"', path)
-        rows = item.get("grasps") or []
-        try:
-            arr = np.array(
-                [[float(r[k]) for k in keys] + [float(r.get("score", np.nan))] for r in rows],
-                np.float64,
-            ).reshape(-1, 6)
-        except (KeyError, TypeError, ValueError, AttributeError):
-            raise DataError(
-                f"prediction {n} ({item['image']}): each grasp needs numbers x, y, w, h, theta",
-                path,
-            ) from None
-        g = GraspSet.from_params(*arr[:, :5].T, score=arr[:, 5])
-        key = str(item["image"])
-        out[key] = GraspSet.concat([out[key], g]) if key in out else g
-    return out
-
-
-def match_predictions(sample: Sample, preds: dict[str, GraspSet]) -> GraspSet | None:
-    """The predictions for ``sample``: by sample id, else by image file name or stem."""
-    if sample.id in preds:
-        return preds[sample.id]
-    if sample.image is not None:
-        p = Path(sample.image)
-        for key in (p.name, p.stem, str(p)):
-            if key in preds:
-                return preds[key]
-    return None

@@ -202,9 +202,15 @@ def validate(
 )
 @click.option(
     "--preds",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    help='Predictions JSON ({"predictions": [{"image", "grasps": [...]}]}): ground '
-    "truth blue, top predictions red.",
+    type=click.Path(exists=True, path_type=Path),
+    help='Predictions: the JSON file of docs/score.md ({"predictions": [{"image", "grasps"}]}) '
+    "or a dataset folder; ground truth is drawn blue, the top predictions red.",
+)
+@click.option(
+    "--default-jaw",
+    type=click.FloatRange(0, min_open=True),
+    default=None,
+    help="With --preds: h = RATIO·w for predictions without h (GG-CNN uses 0.5).",
 )
 @click.option(
     "--top",
@@ -242,6 +248,7 @@ def draw(
     read_opts: ReadOptions,
     limit: int | None,
     preds: Path | None,
+    default_jaw: float | None,
     top: int,
     no_negatives: bool,
     sheet: bool,
@@ -255,26 +262,31 @@ def draw(
     yellow (negatives: magenta jaws, grey opening). With --preds: ground truth blue, the top
     predictions red, as in G-RCenterNet's Figure 9."""
     from ..outputs import atomic_write_bytes, check_src_dst, safe_join, staged_dir
-    from ..viz import contact_sheet, draw_sample, encode_png, match_predictions, read_predictions
+    from ..schema import GraspSet
+    from ..viz import contact_sheet, draw_sample, encode_png
 
     check_src_dst(data, out)
     ds = converters.read(data, src_fmt, read_opts)
     samples = ds.samples[:limit] if limit else ds.samples
     if not samples:
         raise UsageError(f"{data}: no samples to draw")
-    pred_map = read_predictions(preds) if preds is not None else None
     notes, thumbs, captions, written = [], [], [], []
+    pred_map = None
+    if preds is not None:
+        from ..predictions import match
+        from ..predictions import read as read_predictions
+
+        pred_map, warnings = match(read_predictions(preds, default_jaw), ds, ignore_unknown=True)
+        notes.extend(warnings)
     unmatched = 0
     step = max(1, len(samples) // 10)
     with staged_dir(out, overwrite) as stage:
         for i, s in enumerate(samples):
             p = None
             if pred_map is not None:
-                p = match_predictions(s, pred_map)
+                p = pred_map.get(s.id)
                 if p is None:
                     unmatched += 1
-                    from ..schema import GraspSet
-
                     p = GraspSet.empty()
             img, why = draw_sample(s, p, top, negatives=not no_negatives)
             if why:
