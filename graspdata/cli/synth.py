@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from collections import Counter
 from pathlib import Path
 
 import click
@@ -35,6 +36,14 @@ def _parse_range(text: str) -> tuple[int, int]:
     if not 1 <= lo_i <= hi_i:
         raise UsageError(f"--objects needs 1 <= MIN <= MAX, not {text!r}")
     return lo_i, hi_i
+
+
+def _why(skips) -> dict[str, int]:
+    """Grasps a writer left out, by reason."""
+    out: Counter[str] = Counter()
+    for sk in skips:
+        out[sk.reason] += sk.count
+    return dict(out)
 
 
 _KEEPS_DEPTH = ("cornell", "jacquard")  # formats whose layout has depth and mask files
@@ -182,7 +191,9 @@ def synth(
         "seed": seed,
         "size": list(wh),
         "notes": rep.notes,
-        "skipped": sum(s.count for s in rep.skips),
+        "grasps_written": rep.grasps,
+        "not_written": sum(s.count for s in rep.skips),
+        "not_written_why": _why(rep.skips),
     }
     if as_json:
         echo_json(summary)
@@ -191,5 +202,7 @@ def synth(
         f"wrote {summary['samples']} scenes, {summary['positives']} positive and "
         f"{summary['negatives']} negative grasps, as {fmt} into {out}"
     )
+    for why, count in summary["not_written_why"].items():
+        click.echo(f"note: {count} grasp(s) not written by the {fmt} writer: {why}", err=True)
     for note in rep.notes:
         click.echo(f"note: {note}", err=True)
