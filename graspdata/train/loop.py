@@ -2,10 +2,12 @@
 logs, AMP and channels-last on CUDA, DistributedDataParallel under torchrun.
 
 Files in the run folder (written by rank 0 only, each atomically): ``config.json`` (the
-resolved configuration), ``last.pt`` and ``best.pt`` (best validation accuracy; the last epoch
-where there is no validation), ``log.csv`` and ``log.json`` (one row per evaluation).
-The batch size is global: each of W processes takes batch / W.
-"""
+resolved configuration), ``log.csv`` and ``log.json`` (one row per epoch and per mid-epoch
+evaluation), ``last.pt`` (weights, optimizer, run state; written at every validation, at the
+end, and every epoch when there is no validation set) and ``best.pt`` (the weights of the best
+validation accuracy so far, without optimizer state; the last epoch's without validation).
+``--resume`` continues from last.pt's epoch. The batch size is global: each of W processes
+takes batch / W."""
 
 from __future__ import annotations
 
@@ -288,30 +290,33 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
             on_eval(row)
         return improved
 
-    def save(best: bool) -> None:
+    def save(best: bool, checkpoints: bool = True) -> None:
+        """Logs always; last.pt (and best.pt when ``best``, or every time without validation)
+        when ``checkpoints``. best.pt leaves out the optimizer state (it is for inference)."""
         if not info.main:
             return
-        ck = {
-            "format": CKPT_FORMAT,
-            "model_config": cfg.model.to_dict(),
-            "train_config": cfg.to_dict(),
-            "input_size": cfg.input_size,
-            "stride": STRIDE,
-            "state_dict": model.state_dict(),
-            "optimizer": opt.state_dict(),
-            "scaler": scaler.state_dict() if scaler.is_enabled() else {},
-            "run": {
-                "epoch": state.epoch,
-                "step": state.step,
-                "best_acc": state.best_acc,
-                "best_epoch": state.best_epoch,
-                "elapsed": time.perf_counter() - t0,
-                "history": state.history,
-            },
-        }
-        save_checkpoint(out / "last.pt", ck)
-        if best or val_ds is None:
-            save_checkpoint(out / "best.pt", ck)
+        if checkpoints:
+            ck = {
+                "format": CKPT_FORMAT,
+                "model_config": cfg.model.to_dict(),
+                "train_config": cfg.to_dict(),
+                "input_size": cfg.input_size,
+                "stride": STRIDE,
+                "state_dict": model.state_dict(),
+                "run": {
+                    "epoch": state.epoch,
+                    "step": state.step,
+                    "best_acc": state.best_acc,
+                    "best_epoch": state.best_epoch,
+                    "elapsed": time.perf_counter() - t0,
+                    "history": state.history,
+                },
+            }
+            if best or val_ds is None:
+                save_checkpoint(out / "best.pt", ck)
+            ck["optimizer"] = opt.state_dict()
+            ck["scaler"] = scaler.state_dict() if scaler.is_enabled() else {}
+            save_checkpoint(out / "last.pt", ck)
         _write_logs(out, state.history, cfg, summary())
 
     def summary() -> dict:
@@ -399,7 +404,11 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
             break  # stopped by the time limit mid-epoch: evaluated and saved above
         state.epoch += 1
         do_val = state.epoch % cfg.val_every == 0 or state.epoch == cfg.epochs or stop
-        save(record(make_row(state.epoch, parts, n_parts, lr, do_val)))
+        final = state.epoch == cfg.epochs or stop
+        save(
+            record(make_row(state.epoch, parts, n_parts, lr, do_val)),
+            checkpoints=do_val or val_ds is None or final,
+        )
     if info.enabled:
         log(
             f"rank {info.rank}/{info.world}: weights {weights_digest(model)} "
