@@ -265,3 +265,27 @@ def test_bad_options(sample_data, tmp_path):
         "object",
     )
     assert code == 2 and "does not match --object-regex" in out
+
+
+def test_mismatched_backbone_weights_on_the_command_line(sample_data, tmp_path):
+    # a ResNet50-shaped first conv for a ResNet18 run (the smoke preset): refused before training
+    bad = tmp_path / "r50.pth"
+    torch.save(
+        {
+            "conv1.weight": torch.zeros(64, 3, 7, 7),
+            "layer1.0.conv3.weight": torch.zeros(256, 64, 1, 1),
+        },
+        bad,
+    )
+    code, out = run_cli(
+        "train",
+        sample_data / "cornell",
+        "--out",
+        tmp_path / "r",
+        "--preset",
+        "smoke",
+        "--backbone-weights",
+        bad,
+    )
+    assert code == 1 and "r50.pth: weights do not match torchvision's resnet18" in out
+    assert "unexpected: layer1.0.conv3.weight" in out and "missing" in out
