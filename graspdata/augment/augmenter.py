@@ -11,6 +11,7 @@ Fits a torch ``Dataset.__getitem__``: no torch import, one augmenter per worker,
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -78,22 +79,28 @@ class GraspAugmenter:
         if c is None:
             import albumentations as A
 
-            c = A.Compose(
-                self.pipeline.build(width, height),
-                keypoint_params=A.KeypointParams(
-                    format="xy",
-                    remove_invisible=False,
-                    label_fields=["grasp_index", "corner_index"],
-                    check_each_transform=False,
-                ),
-                additional_targets={"depth": "mask", "objmask": "mask"},
-                mask_interpolation=cv2.INTER_NEAREST,
-                is_check_shapes=True,
-            )
+            with warnings.catch_warnings():
+                # A pipeline of pixel-only steps is fine: the corners just stay where they are.
+                warnings.filterwarnings("ignore", "Got processor for keypoints", UserWarning)
+                c = self._new_compose(A, width, height)
             if len(self._composes) > 64:
                 self._composes.clear()
             self._composes[key] = c
         return c
+
+    def _new_compose(self, A, width: int, height: int):
+        return A.Compose(
+            self.pipeline.build(width, height),
+            keypoint_params=A.KeypointParams(
+                format="xy",
+                remove_invisible=False,
+                label_fields=["grasp_index", "corner_index"],
+                check_each_transform=False,
+            ),
+            additional_targets={"depth": "mask", "objmask": "mask"},
+            mask_interpolation=cv2.INTER_NEAREST,
+            is_check_shapes=True,
+        )
 
     def __call__(
         self,

@@ -68,7 +68,7 @@ def _walk(transforms, path: str = "") -> Iterator[tuple[str, Any]]:
         here = f"{path}[{i}] {type(t).__name__}"
         yield here, t
         if isinstance(t, BaseCompose):
-            yield from _walk(t.transforms, here + " >")
+            yield from _walk(t.transforms, here + " > ")
 
 
 def _pairs(value: Any) -> list[tuple[float, float]]:

@@ -10,6 +10,7 @@ DST appears whole or not at all.
 
 from __future__ import annotations
 
+import multiprocessing
 import shutil
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -169,6 +170,15 @@ def _worker_task(args) -> SampleResult:
     return augment_sample(_WORKER["aug"], s, copies, seed, scratch)
 
 
+def _mp_context():
+    """Workers come from a fork server, never a plain fork: forking a process whose OpenCV
+    thread pool has run leaves the child waiting on a lock it inherited (measured: -j 2 hung
+    after an in-process run). The server imports this module (and albumentations) once."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload([__name__])
+    return ctx
+
+
 def _check_writer(fmt: str) -> None:
     try:
         mod = converters.get(fmt)
@@ -211,7 +221,10 @@ def augment_dataset(
         tasks = [(s, copies, seed, scratch) for s in ds.samples]
         if jobs > 1 and len(tasks) > 1:
             with ProcessPoolExecutor(
-                min(jobs, len(tasks)), initializer=_init_worker, initargs=(pipeline,)
+                min(jobs, len(tasks)),
+                mp_context=_mp_context(),
+                initializer=_init_worker,
+                initargs=(pipeline,),
             ) as ex:
                 chunk = max(1, min(8, len(tasks) // (8 * jobs)))
                 results = ex.map(_worker_task, tasks, chunksize=chunk)

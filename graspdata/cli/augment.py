@@ -178,7 +178,8 @@ def augment(
         echo_json(rep.as_dict())
         return
     click.echo(
-        f"{rep.samples_in} samples × {rep.copies} copies → {rep.samples_out} samples "
+        f"{rep.samples_in} samples × {rep.copies} cop{'y' if rep.copies == 1 else 'ies'} → "
+        f"{rep.samples_out} samples "
         f"({rep.to_format}) in {dst}: {rep.grasps_out} grasps, {rep.dropped} dropped "
         "(centre left the image)"
     )
