@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import multiprocessing
 import shutil
+import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import albumentations  # noqa: F401  (loaded once, in the fork server too; not timed per sample)
 import numpy as np
 
 from .. import converters
@@ -94,8 +96,6 @@ def augment_sample(
 ) -> SampleResult:
     """Decode ``s`` once, make ``copies`` augmented copies, write their images under
     ``scratch`` and return the new samples (ids ``<id>_aug<k>``) pointing at them."""
-    import time
-
     t0 = time.perf_counter()
     if s.image is None:
         raise DataError(f"sample {s.id!r} has no image to augment", s.annotation)
@@ -171,12 +171,25 @@ def _worker_task(args) -> SampleResult:
 
 
 def _mp_context():
-    """Workers come from a fork server, never a plain fork: forking a process whose OpenCV
-    thread pool has run leaves the child waiting on a lock it inherited (measured: -j 2 hung
-    after an in-process run). The server imports this module (and albumentations) once."""
+    """Workers come from a fork server, never a plain fork. Measured (OpenCV 5.1): in a child
+    forked after the parent's OpenCV thread pool has run, ``cv2.setNumThreads`` waits forever on
+    a lock it inherited — and one worker per core needs that call. The fork server is a fresh
+    process that imports this module (and albumentations) once; workers fork from it."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")  # Windows
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload([__name__])
     return ctx
+
+
+def start_workers_early(jobs: int) -> None:
+    """Start the fork server now (it imports albumentations, ~2 s) so that its start-up
+    overlaps with reading the dataset; a no-op for one job."""
+    if jobs > 1 and "forkserver" in multiprocessing.get_all_start_methods():
+        from multiprocessing import forkserver
+
+        _mp_context()
+        forkserver.ensure_running()
 
 
 def _check_writer(fmt: str) -> None:
@@ -215,6 +228,7 @@ def augment_dataset(
     rep.samples_in = len(ds)
     rep.read_skipped = ds.n_skipped
     secs = {"decode": 0.0, "augment": 0.0, "encode": 0.0, "write": 0.0}
+    start = time.perf_counter()
     out: list[Sample] = []
     with staged_dir(Path(dst), overwrite=overwrite) as stage:
         scratch = stage / SCRATCH
@@ -231,10 +245,9 @@ def augment_dataset(
                 _collect(results, rep, secs, out, progress)
         else:
             aug = GraspAugmenter(pipeline)
+
             results = (augment_sample(aug, *t) for t in tasks)
             _collect(results, rep, secs, out, progress)
-        import time
-
         t0 = time.perf_counter()
         wrep = converters.write(
             Dataset(samples=out, format=fmt), stage, fmt, WriteOptions(images="copy")
@@ -245,6 +258,7 @@ def augment_dataset(
     rep.files, rep.images = wrep.files, wrep.images
     rep.write_skipped = sum(s.count for s in wrep.skips)
     rep.notes = [str(s) for s in wrep.skips] + list(wrep.notes)
+    secs["total"] = time.perf_counter() - start  # wall time; the others are summed over workers
     rep.seconds = {k: round(v, 3) for k, v in secs.items()}
     return rep
 

@@ -138,7 +138,7 @@ def augment(
     scaling, then blur or sharpen. DST appears whole or not at all.
     """
     from ..augment import DefaultPipeline, load_pipeline
-    from ..augment.run import augment_dataset
+    from ..augment.run import augment_dataset, start_workers_early
 
     check_src_dst(src, dst)
     given = {k: v for k, v in default_opts.items() if k in _DEFAULT_ONLY and v is not None}
@@ -152,6 +152,7 @@ def augment(
             given["crop"] = _crop(given["crop"])
         pipeline = DefaultPipeline(**given)
 
+    start_workers_early(jobs)
     ds = converters.read(src, src_fmt, jobs=jobs)
     show = sys.stderr.isatty() if progress is None else progress
     bar = None
