@@ -35,6 +35,7 @@ ANGLE_EPS = 1e-5  # an angle up to 2π + this is still radians (rounding in 6-de
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
 _TRY_EXTS = IMAGE_EXTS + tuple(e.upper() for e in IMAGE_EXTS)
 HEAD_BYTES = 65536  # sniff / dialect_of look at this much of a file
+DECIMALS = 6  # places written for robndbox values (the tools write 4–6)
 RECT_TOL = 1e-5  # px: kept corners further than this from the written rectangle → a note
 
 _PARSER = etree.XMLParser(
@@ -488,9 +489,10 @@ def _esc(text: str) -> str:
     return text.translate(_ESCAPE)
 
 
-def fmt_float(v: float) -> str:
-    """Plain decimal, 6 decimals at most, trailing zeros trimmed, always a decimal point."""
-    s = f"{v:.6f}".rstrip("0")
+def fmt_float(v: float, decimals: int = 6) -> str:
+    """Plain decimal, ``decimals`` places at most (robndbox values: :data:`DECIMALS`), trailing
+    zeros trimmed, always a decimal point."""
+    s = f"{v:.{decimals}f}".rstrip("0")
     if s[-1] == ".":
         s += "0"
     return "0.0" if s == "-0.0" else s
@@ -835,11 +837,11 @@ def _render(
             )
             parts.append(
                 ro_t.format(
-                    fmt_float(cx[i]),
-                    fmt_float(cy[i]),
-                    fmt_float(w[i]),
-                    fmt_float(h[i]),
-                    fmt_float(a[i]),
+                    fmt_float(cx[i], DECIMALS),
+                    fmt_float(cy[i], DECIMALS),
+                    fmt_float(w[i], DECIMALS),
+                    fmt_float(h[i], DECIMALS),
+                    fmt_float(a[i], DECIMALS),
                 )
             )
         parts.append(end_t)
