@@ -4,6 +4,7 @@ JSON loading, the run-time rectangle guard, dropping and counting, seeding."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from collections import Counter
@@ -273,7 +274,14 @@ def test_sample_seed_is_stable_across_processes():
     assert len({sample_seed(7, "a", k) for k in range(100)} | {sample_seed(8, "a", 0)}) == 101
 
 
-def test_no_torch_import():
-    code = "import sys, graspdata.augment, graspdata.augment.run; print('torch' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+def test_no_torch_import_and_no_update_check():
+    """albumentations would import torch (when installed) and ask pypi.org for updates."""
+    code = (
+        "import os, sys, graspdata.augment, graspdata.augment.run; "
+        "print('torch' in sys.modules, os.environ.get('NO_ALBUMENTATIONS_UPDATE'))"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NO_ALBUMENTATIONS_UPDATE"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    )
+    assert out.stdout.split() == ["False", "1"]

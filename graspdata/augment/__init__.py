@@ -7,6 +7,8 @@ dropped)``; ``DefaultPipeline`` is the paper's crop / rotate / translate / scale
 
 from __future__ import annotations
 
+# First, before any submodule: albumentations without its network update check or torch.
+from . import _albumentations  # noqa: F401
 from .augmenter import AugmentResult, GraspAugmenter
 from .checks import RefusedTransform, check_transforms, refusal
 from .pipeline import DefaultPipeline, FixedPipeline, from_dict, load_pipeline
