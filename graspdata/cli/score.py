@@ -77,12 +77,14 @@ def _num(v: float) -> float | None:
     type=click.FloatRange(0, 90),
     default=30.0,
     show_default=True,
-    help="... and their angle difference (mod 180°) is at most this many degrees.",
+    help="... and its angle differs from that ground truth's by at most this many degrees "
+    "(mod 180°, inclusive).",
 )
 @click.option(
     "--top-k",
     default="1",
     show_default=True,
+    metavar="K|all",
     callback=_top_k,
     help="An image is correct when any of its K best-scored predictions is ('all': any). "
     "Without scores, file order ranks.",
