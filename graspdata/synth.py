@@ -317,7 +317,7 @@ def make_scene(
         image = np.clip(image + np.rint(grain).astype(np.int16), 0, 255).astype(np.uint8)
     rows = np.concatenate(grasp_rows)
     owner = np.concatenate(owners)
-    kinds = np.array([placed[k - 1].kind for k in owner], dtype=object)
+    kinds = np.array([o.kind for o in placed], dtype=object)[owner - 1]
     grasps = GraspSet.from_params(*rows[:, :5].T, label=rows[:, 5] > 0, name=kinds)
     dep = _depth(rng, w, h, labels, placed) if depth else None
     return Scene(image, dep, labels, grasps, owner, placed)

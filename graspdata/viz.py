@@ -68,8 +68,8 @@ def draw_grasps(image: np.ndarray, grasps: GraspSet, style: Style = POSITIVE) ->
     pts = np.round(c[ok]).astype(np.int32)
     if not len(pts):
         return out
-    jaws = [p[[1, 2]] for p in pts] + [p[[3, 0]] for p in pts]
-    opens = [p[[0, 1]] for p in pts] + [p[[2, 3]] for p in pts]
+    jaws = np.ascontiguousarray(np.concatenate([pts[:, [1, 2]], pts[:, [3, 0]]]))
+    opens = np.ascontiguousarray(np.concatenate([pts[:, [0, 1]], pts[:, [2, 3]]]))
     cv2.polylines(out, opens, False, style.opening, style.opening_width, cv2.LINE_8)
     cv2.polylines(out, jaws, False, style.jaw, style.jaw_width, cv2.LINE_8)
     centres = np.round(np.stack([grasps.x[ok], grasps.y[ok]], axis=1)).astype(np.int32)
