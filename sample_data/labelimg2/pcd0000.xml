@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>94.008262</cx>
-			<cy>95.515055</cy>
-			<w>46.788519</w>
-			<h>19.33639</h>
-			<angle>3.349138</angle>
+			<cx>94.0082623869</cx>
+			<cy>95.515054815</cy>
+			<w>46.788518533</w>
+			<h>19.3363899632</h>
+			<angle>3.3491380372</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>91.29083</cx>
-			<cy>110.778496</cy>
-			<w>53.035303</w>
-			<h>19.33639</h>
-			<angle>3.327921</angle>
+			<cx>91.2908299924</cx>
+			<cy>110.7784963263</cy>
+			<w>53.0353034905</w>
+			<h>19.3363899632</h>
+			<angle>3.327921179</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>88.573398</cx>
-			<cy>126.041938</cy>
-			<w>59.960547</w>
-			<h>19.33639</h>
-			<angle>3.299493</angle>
+			<cx>88.5733975979</cx>
+			<cy>126.0419378377</cy>
+			<w>59.9605473054</w>
+			<h>19.3363899632</h>
+			<angle>3.2994926231</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>143.441685</cx>
-			<cy>117.155687</cy>
-			<w>43.604962</w>
-			<h>16.11586</h>
-			<angle>1.32807</angle>
+			<cx>143.4416852873</cx>
+			<cy>117.1556865274</cy>
+			<w>43.6049624972</w>
+			<h>16.1158599421</h>
+			<angle>1.3280696328</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>169.334403</cx>
-			<cy>111.356056</cy>
-			<w>50.950389</w>
-			<h>16.11586</h>
-			<angle>1.379115</angle>
+			<cx>169.3344030536</cx>
+			<cy>111.3560555872</cy>
+			<w>50.9503892103</w>
+			<h>16.1158599421</h>
+			<angle>1.3791151328</angle>
 		</robndbox>
 		<extra/>
 	</object>

@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>45.809769</cx>
-			<cy>107.883754</cy>
-			<w>45.995472</w>
-			<h>18.118083</h>
-			<angle>1.858598</angle>
+			<cx>45.8097694002</cx>
+			<cy>107.8837536407</cy>
+			<w>45.9954717332</w>
+			<h>18.1180832963</h>
+			<angle>1.8585982385</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>62.858921</cx>
-			<cy>113.252587</cy>
-			<w>51.223214</w>
-			<h>18.118083</h>
-			<angle>1.86976</angle>
+			<cx>62.8589209322</cx>
+			<cy>113.2525871108</cy>
+			<w>51.2232143557</w>
+			<h>18.1180832963</h>
+			<angle>1.869759588</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>79.908072</cx>
-			<cy>118.621421</cy>
-			<w>47.291908</w>
-			<h>18.118083</h>
-			<angle>1.836388</angle>
+			<cx>79.9080724642</cx>
+			<cy>118.6214205809</cy>
+			<w>47.2919078724</w>
+			<h>18.1180832963</h>
+			<angle>1.8363883713</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>286.607165</cx>
-			<cy>120.597092</cy>
-			<w>44.244079</w>
-			<h>10.994479</h>
-			<angle>4.260993</angle>
+			<cx>286.6071648518</cx>
+			<cy>120.5970924646</cy>
+			<w>44.2440787639</w>
+			<h>10.9944793658</h>
+			<angle>4.2609928956</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>286.607165</cx>
-			<cy>120.597092</cy>
-			<w>44.296595</w>
-			<h>10.994479</h>
-			<angle>5.046391</angle>
+			<cx>286.6071648518</cx>
+			<cy>120.5970924646</cy>
+			<w>44.2965954588</w>
+			<h>10.9944793658</h>
+			<angle>5.046391059</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>286.607165</cx>
-			<cy>120.597092</cy>
-			<w>44.244079</w>
-			<h>10.994479</h>
-			<angle>5.831789</angle>
+			<cx>286.6071648518</cx>
+			<cy>120.5970924646</cy>
+			<w>44.2440787639</w>
+			<h>10.9944793658</h>
+			<angle>5.8317892224</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>286.607165</cx>
-			<cy>120.597092</cy>
-			<w>44.308774</w>
-			<h>10.994479</h>
-			<angle>0.334002</angle>
+			<cx>286.6071648518</cx>
+			<cy>120.5970924646</cy>
+			<w>44.3087740733</w>
+			<h>10.9944793658</h>
+			<angle>0.3340020786</angle>
 		</robndbox>
 		<extra/>
 	</object>

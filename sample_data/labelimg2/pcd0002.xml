@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>88.071359</cx>
-			<cy>170.086205</cy>
-			<w>24.044092</w>
-			<h>8.157387</h>
-			<angle>5.625238</angle>
+			<cx>88.0713585856</cx>
+			<cy>170.0862054557</cy>
+			<w>24.0440923686</w>
+			<h>8.1573872504</h>
+			<angle>5.6252383649</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>70.879051</cx>
-			<cy>145.956815</cy>
-			<w>24.725362</w>
-			<h>8.157387</h>
-			<angle>5.653439</angle>
+			<cx>70.8790512446</cx>
+			<cy>145.9568148037</cy>
+			<w>24.7253623788</w>
+			<h>8.1573872504</h>
+			<angle>5.6534388627</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>53.686744</cx>
-			<cy>121.827424</cy>
-			<w>27.981022</w>
-			<h>8.157387</h>
-			<angle>5.646961</angle>
+			<cx>53.6867439036</cx>
+			<cy>121.8274241516</cy>
+			<w>27.9810215768</w>
+			<h>8.1573872504</h>
+			<angle>5.6469611459</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>36.494437</cx>
-			<cy>97.698033</cy>
-			<w>28.450343</w>
-			<h>8.157387</h>
-			<angle>5.644564</angle>
+			<cx>36.4944365626</cx>
+			<cy>97.6980334996</cy>
+			<w>28.4503429253</w>
+			<h>8.1573872504</h>
+			<angle>5.6445635819</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>144.065736</cx>
-			<cy>148.885951</cy>
-			<w>33.588778</w>
-			<h>12.919413</h>
-			<angle>1.966871</angle>
+			<cx>144.0657358728</cx>
+			<cy>148.8859514898</cy>
+			<w>33.5887776865</w>
+			<h>12.9194130012</h>
+			<angle>1.966871121</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>164.554915</cx>
-			<cy>157.722692</cy>
-			<w>36.693213</w>
-			<h>12.919413</h>
-			<angle>2.020123</angle>
+			<cx>164.5549150028</cx>
+			<cy>157.7226916684</cy>
+			<w>36.6932126945</w>
+			<h>12.9194130012</h>
+			<angle>2.020122719</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>185.044094</cx>
-			<cy>166.559432</cy>
-			<w>34.235403</w>
-			<h>12.919413</h>
-			<angle>1.978126</angle>
+			<cx>185.0440941329</cx>
+			<cy>166.5594318471</cy>
+			<w>34.2354032864</w>
+			<h>12.9194130012</h>
+			<angle>1.978126274</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -123,11 +123,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>205.533273</cx>
-			<cy>175.396172</cy>
-			<w>34.714262</w>
-			<h>12.919413</h>
-			<angle>1.956837</angle>
+			<cx>205.5332732629</cx>
+			<cy>175.3961720257</cy>
+			<w>34.7142616569</w>
+			<h>12.9194130012</h>
+			<angle>1.9568370367</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -138,11 +138,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>113.66547</cx>
-			<cy>114.103539</cy>
-			<w>55.059634</w>
-			<h>18.393492</h>
-			<angle>5.886067</angle>
+			<cx>113.66547025</cx>
+			<cy>114.1035391404</cy>
+			<w>55.0596336555</w>
+			<h>18.3934919937</h>
+			<angle>5.8860670873</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -153,11 +153,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>94.107706</cx>
-			<cy>65.957926</cy>
-			<w>55.807668</w>
-			<h>18.393492</h>
-			<angle>5.861946</angle>
+			<cx>94.1077061098</cx>
+			<cy>65.9579262047</cy>
+			<w>55.8076680383</w>
+			<h>18.3934919937</h>
+			<angle>5.8619455459</angle>
 		</robndbox>
 		<extra/>
 	</object>

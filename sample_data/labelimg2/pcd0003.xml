@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>274.455032</cx>
-			<cy>175.917874</cy>
-			<w>38.699403</w>
-			<h>11.316312</h>
-			<angle>3.768452</angle>
+			<cx>274.4550321884</cx>
+			<cy>175.9178737578</cy>
+			<w>38.6994031542</w>
+			<h>11.3163115851</h>
+			<angle>3.7684524598</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>274.455032</cx>
-			<cy>175.917874</cy>
-			<w>38.699403</w>
-			<h>11.316312</h>
-			<angle>4.553851</angle>
+			<cx>274.4550321884</cx>
+			<cy>175.9178737578</cy>
+			<w>38.6994031542</w>
+			<h>11.3163115851</h>
+			<angle>4.5538506232</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>274.455032</cx>
-			<cy>175.917874</cy>
-			<w>38.699403</w>
-			<h>11.316312</h>
-			<angle>5.339249</angle>
+			<cx>274.4550321884</cx>
+			<cy>175.9178737578</cy>
+			<w>38.6994031542</w>
+			<h>11.3163115851</h>
+			<angle>5.3392487865</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>274.455032</cx>
-			<cy>175.917874</cy>
-			<w>38.699403</w>
-			<h>11.316312</h>
-			<angle>6.124647</angle>
+			<cx>274.4550321884</cx>
+			<cy>175.9178737578</cy>
+			<w>38.6994031542</w>
+			<h>11.3163115851</h>
+			<angle>6.1246469499</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>185.915388</cx>
-			<cy>135.30576</cy>
-			<w>45.103034</w>
-			<h>13.680843</h>
-			<angle>1.629184</angle>
+			<cx>185.9153883917</cx>
+			<cy>135.3057598052</cy>
+			<w>45.1030344244</w>
+			<h>13.6808425787</h>
+			<angle>1.6291836565</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>185.915388</cx>
-			<cy>135.30576</cy>
-			<w>45.103034</w>
-			<h>13.680843</h>
-			<angle>2.414582</angle>
+			<cx>185.9153883917</cx>
+			<cy>135.3057598052</cy>
+			<w>45.1030344244</w>
+			<h>13.6808425787</h>
+			<angle>2.4145818199</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>185.915388</cx>
-			<cy>135.30576</cy>
-			<w>45.772389</w>
-			<h>13.680843</h>
-			<angle>3.19998</angle>
+			<cx>185.9153883917</cx>
+			<cy>135.3057598052</cy>
+			<w>45.7723892354</w>
+			<h>13.6808425787</h>
+			<angle>3.1999799833</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -123,11 +123,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>185.915388</cx>
-			<cy>135.30576</cy>
-			<w>46.55151</w>
-			<h>13.680843</h>
-			<angle>3.985378</angle>
+			<cx>185.9153883917</cx>
+			<cy>135.3057598052</cy>
+			<w>46.5515098016</w>
+			<h>13.6808425787</h>
+			<angle>3.9853781467</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -138,11 +138,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>115.220585</cx>
-			<cy>133.694626</cy>
-			<w>28.289701</w>
-			<h>11.488242</h>
-			<angle>0.95049</angle>
+			<cx>115.2205850632</cx>
+			<cy>133.6946256137</cy>
+			<w>28.289701325</w>
+			<h>11.4882417756</h>
+			<angle>0.9504899738</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -153,11 +153,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>129.950282</cx>
-			<cy>123.305832</cy>
-			<w>27.185977</w>
-			<h>11.488242</h>
-			<angle>0.979491</angle>
+			<cx>129.9502823388</cx>
+			<cy>123.3058321645</cy>
+			<w>27.1859767494</w>
+			<h>11.4882417756</h>
+			<angle>0.9794914762</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -168,11 +168,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>109.273783</cx>
-			<cy>168.105589</cy>
-			<w>27.977988</w>
-			<h>11.488242</h>
-			<angle>5.630769</angle>
+			<cx>109.2737834025</cx>
+			<cy>168.1055889357</cy>
+			<w>27.9779879425</w>
+			<h>11.4882417756</h>
+			<angle>5.6307688754</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -183,11 +183,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>124.190166</cx>
-			<cy>189.254705</cy>
-			<w>29.742591</w>
-			<h>11.488242</h>
-			<angle>5.665807</angle>
+			<cx>124.1901661634</cx>
+			<cy>189.2547053937</cy>
+			<w>29.7425906704</w>
+			<h>11.4882417756</h>
+			<angle>5.665806753</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -198,11 +198,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>222.103163</cx>
-			<cy>46.900553</cy>
-			<w>57.227427</w>
-			<h>10.235057</h>
-			<angle>3.237989</angle>
+			<cx>222.1031626931</cx>
+			<cy>46.900552548</cy>
+			<w>57.2274270517</w>
+			<h>10.2350565068</h>
+			<angle>3.2379893032</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -213,11 +213,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>222.103163</cx>
-			<cy>46.900553</cy>
-			<w>58.031762</w>
-			<h>10.235057</h>
-			<angle>4.023387</angle>
+			<cx>222.1031626931</cx>
+			<cy>46.900552548</cy>
+			<w>58.0317624918</w>
+			<h>10.2350565068</h>
+			<angle>4.0233874666</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -228,11 +228,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>222.103163</cx>
-			<cy>46.900553</cy>
-			<w>53.623381</w>
-			<h>10.235057</h>
-			<angle>4.808786</angle>
+			<cx>222.1031626931</cx>
+			<cy>46.900552548</cy>
+			<w>53.623380689</w>
+			<h>10.2350565068</h>
+			<angle>4.80878563</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -243,11 +243,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>222.103163</cx>
-			<cy>46.900553</cy>
-			<w>59.250135</w>
-			<h>10.235057</h>
-			<angle>5.594184</angle>
+			<cx>222.1031626931</cx>
+			<cy>46.900552548</cy>
+			<w>59.2501354677</w>
+			<h>10.2350565068</h>
+			<angle>5.5941837934</angle>
 		</robndbox>
 		<extra/>
 	</object>

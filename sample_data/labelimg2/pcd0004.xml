@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>266.561921</cx>
-			<cy>153.589834</cy>
-			<w>56.345005</w>
-			<h>10.101518</h>
-			<angle>4.020557</angle>
+			<cx>266.5619213592</cx>
+			<cy>153.5898339478</cy>
+			<w>56.3450050975</w>
+			<h>10.1015181382</h>
+			<angle>4.0205565211</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>266.561921</cx>
-			<cy>153.589834</cy>
-			<w>52.586012</w>
-			<h>10.101518</h>
-			<angle>4.805955</angle>
+			<cx>266.5619213592</cx>
+			<cy>153.5898339478</cy>
+			<w>52.5860121447</w>
+			<h>10.1015181382</h>
+			<angle>4.8059546845</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>266.561921</cx>
-			<cy>153.589834</cy>
-			<w>53.75049</w>
-			<h>10.101518</h>
-			<angle>5.591353</angle>
+			<cx>266.5619213592</cx>
+			<cy>153.5898339478</cy>
+			<w>53.7504901134</w>
+			<h>10.1015181382</h>
+			<angle>5.5913528479</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>266.561921</cx>
-			<cy>153.589834</cy>
-			<w>53.981254</w>
-			<h>10.101518</h>
-			<angle>0.093566</angle>
+			<cx>266.5619213592</cx>
+			<cy>153.5898339478</cy>
+			<w>53.9812541509</w>
+			<h>10.1015181382</h>
+			<angle>0.0935657041</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>105.92979</cx>
-			<cy>132.636733</cy>
-			<w>27.813353</w>
-			<h>7.963869</h>
-			<angle>4.944344</angle>
+			<cx>105.9297901053</cx>
+			<cy>132.6367325688</cy>
+			<w>27.8133533087</w>
+			<h>7.9638692796</h>
+			<angle>4.9443435498</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>85.625853</cx>
-			<cy>127.21409</cy>
-			<w>23.50489</w>
-			<h>7.963869</h>
-			<angle>5.01101</angle>
+			<cx>85.6258527776</cx>
+			<cy>127.2140897631</cy>
+			<w>23.5048902572</w>
+			<h>7.9638692796</h>
+			<angle>5.0110097587</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>65.321915</cx>
-			<cy>121.791447</cy>
-			<w>25.740813</w>
-			<h>7.963869</h>
-			<angle>4.930478</angle>
+			<cx>65.32191545</cx>
+			<cy>121.7914469574</cy>
+			<w>25.7408128627</w>
+			<h>7.9638692796</h>
+			<angle>4.9304778181</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -123,11 +123,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>45.017978</cx>
-			<cy>116.368804</cy>
-			<w>25.953533</w>
-			<h>7.963869</h>
-			<angle>4.999579</angle>
+			<cx>45.0179781224</cx>
+			<cy>116.3688041518</cy>
+			<w>25.9535333811</w>
+			<h>7.9638692796</h>
+			<angle>4.9995785148</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -138,11 +138,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>24.714041</cx>
-			<cy>110.946161</cy>
-			<w>24.467872</w>
-			<h>7.963869</h>
-			<angle>5.005476</angle>
+			<cx>24.7140407948</cx>
+			<cy>110.9461613461</cy>
+			<w>24.4678719347</w>
+			<h>7.9638692796</h>
+			<angle>5.0054759517</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -153,11 +153,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>230.405178</cx>
-			<cy>118.996312</cy>
-			<w>24.05291</w>
-			<h>7.823227</h>
-			<angle>0.605814</angle>
+			<cx>230.405178456</cx>
+			<cy>118.9963118977</cy>
+			<w>24.052909957</w>
+			<h>7.8232265319</h>
+			<angle>0.6058135212</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -168,11 +168,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>248.209647</cx>
-			<cy>94.706504</cy>
-			<w>22.247208</w>
-			<h>7.823227</h>
-			<angle>0.63569</angle>
+			<cx>248.2096469214</cx>
+			<cy>94.7065040993</cy>
+			<w>22.2472078926</w>
+			<h>7.8232265319</h>
+			<angle>0.6356899439</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -183,11 +183,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>266.014115</cx>
-			<cy>70.416696</cy>
-			<w>23.821703</w>
-			<h>7.823227</h>
-			<angle>0.622352</angle>
+			<cx>266.0141153868</cx>
+			<cy>70.4166963008</cy>
+			<w>23.8217029018</w>
+			<h>7.8232265319</h>
+			<angle>0.622352429</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -198,11 +198,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>283.818584</cx>
-			<cy>46.126889</cy>
-			<w>22.374478</w>
-			<h>7.823227</h>
-			<angle>0.643008</angle>
+			<cx>283.8185838523</cx>
+			<cy>46.1268885023</cy>
+			<w>22.3744780842</w>
+			<h>7.8232265319</h>
+			<angle>0.6430075252</angle>
 		</robndbox>
 		<extra/>
 	</object>

@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>259.727061</cx>
-			<cy>118.788467</cy>
-			<w>28.488794</w>
-			<h>10.418223</h>
-			<angle>3.481378</angle>
+			<cx>259.7270610092</cx>
+			<cy>118.7884670168</cy>
+			<w>28.4887944664</w>
+			<h>10.4182225181</h>
+			<angle>3.4813777664</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>254.464336</cx>
-			<cy>134.751486</cy>
-			<w>27.603437</w>
-			<h>10.418223</h>
-			<angle>3.452492</angle>
+			<cx>254.4643363505</cx>
+			<cy>134.7514856862</cy>
+			<w>27.6034371799</w>
+			<h>10.4182225181</h>
+			<angle>3.4524918293</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>249.201612</cx>
-			<cy>150.714504</cy>
-			<w>29.908823</w>
-			<h>10.418223</h>
-			<angle>3.426244</angle>
+			<cx>249.2016116918</cx>
+			<cy>150.7145043555</cy>
+			<w>29.9088228094</w>
+			<h>10.4182225181</h>
+			<angle>3.4262438595</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>243.938887</cx>
-			<cy>166.677523</cy>
-			<w>33.733702</w>
-			<h>10.418223</h>
-			<angle>3.44843</angle>
+			<cx>243.9388870331</cx>
+			<cy>166.6775230248</cy>
+			<w>33.7337017972</w>
+			<h>10.4182225181</h>
+			<angle>3.4484301521</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>238.676162</cx>
-			<cy>182.640542</cy>
-			<w>31.826737</w>
-			<h>10.418223</h>
-			<angle>3.456577</angle>
+			<cx>238.6761623743</cx>
+			<cy>182.6405416942</cy>
+			<w>31.8267371936</w>
+			<h>10.4182225181</h>
+			<angle>3.4565770195</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>93.151951</cx>
-			<cy>145.923205</cy>
-			<w>61.025108</w>
-			<h>24.933252</h>
-			<angle>4.337818</angle>
+			<cx>93.1519505335</cx>
+			<cy>145.9232049019</cy>
+			<w>61.0251084803</w>
+			<h>24.9332521496</h>
+			<angle>4.3378183075</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>56.814364</cx>
-			<cy>162.206565</cy>
-			<w>59.925149</w>
-			<h>24.933252</h>
-			<angle>4.282149</angle>
+			<cx>56.8143640833</cx>
+			<cy>162.2065648882</cy>
+			<w>59.9251494768</w>
+			<h>24.9332521496</h>
+			<angle>4.2821491308</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -123,11 +123,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>153.929649</cx>
-			<cy>87.426426</cy>
-			<w>29.268524</w>
-			<h>9.141547</h>
-			<angle>0.751291</angle>
+			<cx>153.9296492908</cx>
+			<cy>87.4264262597</cy>
+			<w>29.2685239713</w>
+			<h>9.1415474484</h>
+			<angle>0.751291384</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -138,11 +138,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>169.023555</cx>
-			<cy>71.840715</cy>
-			<w>31.588374</w>
-			<h>9.141547</h>
-			<angle>0.755488</angle>
+			<cx>169.0235551313</cx>
+			<cy>71.840714557</cy>
+			<w>31.5883742697</w>
+			<h>9.1415474484</h>
+			<angle>0.7554884558</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -153,11 +153,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>184.117461</cx>
-			<cy>56.255003</cy>
-			<w>29.511083</w>
-			<h>9.141547</h>
-			<angle>0.76891</angle>
+			<cx>184.1174609718</cx>
+			<cy>56.2550028543</cy>
+			<w>29.5110825317</w>
+			<h>9.1415474484</h>
+			<angle>0.7689097208</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -168,11 +168,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>199.211367</cx>
-			<cy>40.669291</cy>
-			<w>34.64013</w>
-			<h>9.141547</h>
-			<angle>0.782283</angle>
+			<cx>199.2113668124</cx>
+			<cy>40.6692911516</cy>
+			<w>34.6401298223</w>
+			<h>9.1415474484</h>
+			<angle>0.7822834075</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -183,11 +183,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>214.305273</cx>
-			<cy>25.083579</cy>
-			<w>30.589752</w>
-			<h>9.141547</h>
-			<angle>0.75868</angle>
+			<cx>214.3052726529</cx>
+			<cy>25.0835794488</cy>
+			<w>30.5897515586</w>
+			<h>9.1415474484</h>
+			<angle>0.7586796377</angle>
 		</robndbox>
 		<extra/>
 	</object>

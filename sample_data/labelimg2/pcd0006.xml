@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>104.443587</cx>
-			<cy>102.709683</cy>
-			<w>26.616263</w>
-			<h>8.577541</h>
-			<angle>3.524773</angle>
+			<cx>104.443586642</cx>
+			<cy>102.7096828349</cy>
+			<w>26.6162630475</w>
+			<h>8.5775410646</h>
+			<angle>3.5247730852</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>92.816588</cx>
-			<cy>132.644621</cy>
-			<w>29.029881</w>
-			<h>8.577541</h>
-			<angle>3.496961</angle>
+			<cx>92.8165880342</cx>
+			<cy>132.6446205389</cy>
+			<w>29.0298811224</w>
+			<h>8.5775410646</h>
+			<angle>3.4969606235</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>91.455738</cx>
-			<cy>73.225198</cy>
-			<w>32.440455</w>
-			<h>8.577541</h>
-			<angle>1.914573</angle>
+			<cx>91.455737519</cx>
+			<cy>73.2251977027</cy>
+			<w>32.4404550106</w>
+			<h>8.5775410646</h>
+			<angle>1.9145730543</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>72.152318</cx>
-			<cy>65.727576</cy>
-			<w>27.081114</w>
-			<h>8.577541</h>
-			<angle>1.930516</angle>
+			<cx>72.1523176778</cx>
+			<cy>65.7275760994</cy>
+			<w>27.0811139163</w>
+			<h>8.5775410646</h>
+			<angle>1.9305164944</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>235.943213</cx>
-			<cy>139.293042</cy>
-			<w>25.239969</w>
-			<h>9.256685</h>
-			<angle>1.509658</angle>
+			<cx>235.9432127392</cx>
+			<cy>139.2930417523</cy>
+			<w>25.239969032</w>
+			<h>9.256685265</h>
+			<angle>1.5096579593</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>282.606834</cx>
-			<cy>137.112959</cy>
-			<w>30.257371</w>
-			<h>9.256685</h>
-			<angle>1.519596</angle>
+			<cx>282.6068339764</cx>
+			<cy>137.1129593468</cy>
+			<w>30.2573711205</w>
+			<h>9.256685265</h>
+			<angle>1.5195963853</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>214.974536</cx>
-			<cy>162.317016</cy>
-			<w>29.396584</w>
-			<h>9.256685</h>
-			<angle>6.243106</angle>
+			<cx>214.974535745</cx>
+			<cy>162.3170158285</cy>
+			<w>29.3965837917</w>
+			<h>9.256685265</h>
+			<angle>6.2431058893</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -123,11 +123,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>216.812607</cx>
-			<cy>201.660053</cy>
-			<w>26.001108</w>
-			<h>9.256685</h>
-			<angle>6.247541</angle>
+			<cx>216.8126070575</cx>
+			<cy>201.6600531921</cy>
+			<w>26.00110786</w>
+			<h>9.256685265</h>
+			<angle>6.247540553</angle>
 		</robndbox>
 		<extra/>
 	</object>

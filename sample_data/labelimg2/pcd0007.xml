@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>201.361862</cx>
-			<cy>154.507665</cy>
-			<w>62.739856</w>
-			<h>21.356501</h>
-			<angle>4.347851</angle>
+			<cx>201.3618616452</cx>
+			<cy>154.5076654072</cy>
+			<w>62.739856192</w>
+			<h>21.3565005203</h>
+			<angle>4.3478513511</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>179.185013</cx>
-			<cy>162.233226</cy>
-			<w>58.898632</w>
-			<h>21.356501</h>
-			<angle>4.400082</angle>
+			<cx>179.1850132394</cx>
+			<cy>162.2332260093</cy>
+			<w>58.8986315497</w>
+			<h>21.3565005203</h>
+			<angle>4.4000821284</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>157.008165</cx>
-			<cy>169.958787</cy>
-			<w>60.561369</w>
-			<h>21.356501</h>
-			<angle>4.390421</angle>
+			<cx>157.0081648336</cx>
+			<cy>169.9587866115</cy>
+			<w>60.5613686008</w>
+			<h>21.3565005203</h>
+			<angle>4.3904211881</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>256.353312</cx>
-			<cy>106.711247</cy>
-			<w>57.315313</w>
-			<h>11.861244</h>
-			<angle>2.123866</angle>
+			<cx>256.3533117522</cx>
+			<cy>106.7112466044</cy>
+			<w>57.315313425</w>
+			<h>11.8612443323</h>
+			<angle>2.1238655569</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>256.353312</cx>
-			<cy>106.711247</cy>
-			<w>54.711352</w>
-			<h>11.861244</h>
-			<angle>2.909264</angle>
+			<cx>256.3533117522</cx>
+			<cy>106.7112466044</cy>
+			<w>54.7113522582</w>
+			<h>11.8612443323</h>
+			<angle>2.9092637203</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>256.353312</cx>
-			<cy>106.711247</cy>
-			<w>53.654875</w>
-			<h>11.861244</h>
-			<angle>3.694662</angle>
+			<cx>256.3533117522</cx>
+			<cy>106.7112466044</cy>
+			<w>53.6548746178</w>
+			<h>11.8612443323</h>
+			<angle>3.6946618837</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>256.353312</cx>
-			<cy>106.711247</cy>
-			<w>59.423014</w>
-			<h>11.861244</h>
-			<angle>4.48006</angle>
+			<cx>256.3533117522</cx>
+			<cy>106.7112466044</cy>
+			<w>59.4230138952</w>
+			<h>11.8612443323</h>
+			<angle>4.4800600471</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -123,11 +123,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>59.959867</cx>
-			<cy>108.227902</cy>
-			<w>35.190165</w>
-			<h>8.527408</h>
-			<angle>4.37145</angle>
+			<cx>59.9598666765</cx>
+			<cy>108.2279016608</cy>
+			<w>35.1901651911</w>
+			<h>8.5274080071</h>
+			<angle>4.371449535</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -138,11 +138,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>59.959867</cx>
-			<cy>108.227902</cy>
-			<w>35.284553</w>
-			<h>8.527408</h>
-			<angle>5.418647</angle>
+			<cx>59.9598666765</cx>
+			<cy>108.2279016608</cy>
+			<w>35.2845527437</w>
+			<h>8.5274080071</h>
+			<angle>5.4186470862</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -153,11 +153,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>59.959867</cx>
-			<cy>108.227902</cy>
-			<w>35.190165</w>
-			<h>8.527408</h>
-			<angle>0.182659</angle>
+			<cx>59.9598666765</cx>
+			<cy>108.2279016608</cy>
+			<w>35.1901651911</w>
+			<h>8.5274080071</h>
+			<angle>0.1826593302</angle>
 		</robndbox>
 		<extra/>
 	</object>

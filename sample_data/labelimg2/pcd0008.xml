@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>126.963783</cx>
-			<cy>105.59262</cy>
-			<w>30.114888</w>
-			<h>11.167908</h>
-			<angle>2.051998</angle>
+			<cx>126.9637825652</cx>
+			<cy>105.5926203498</cy>
+			<w>30.1148883632</w>
+			<h>11.1679079602</h>
+			<angle>2.0519977166</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>162.411463</cx>
-			<cy>126.113822</cy>
-			<w>32.274519</w>
-			<h>11.167908</h>
-			<angle>2.075938</angle>
+			<cx>162.4114627095</cx>
+			<cy>126.1138223572</cy>
+			<w>32.2745190889</w>
+			<h>11.1679079602</h>
+			<angle>2.0759384367</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>197.859143</cx>
-			<cy>146.635024</cy>
-			<w>30.995366</w>
-			<h>11.167908</h>
-			<angle>2.123797</angle>
+			<cx>197.8591428537</cx>
+			<cy>146.6350243645</cy>
+			<w>30.9953655581</w>
+			<h>11.1679079602</h>
+			<angle>2.1237968721</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>215.400145</cx>
-			<cy>36.442855</cy>
-			<w>45.692706</w>
-			<h>10.982047</h>
-			<angle>2.420178</angle>
+			<cx>215.400145074</cx>
+			<cy>36.4428550115</cy>
+			<w>45.6927062928</w>
+			<h>10.982046543</h>
+			<angle>2.4201784838</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>215.400145</cx>
-			<cy>36.442855</cy>
-			<w>43.051806</w>
-			<h>10.982047</h>
-			<angle>3.205577</angle>
+			<cx>215.400145074</cx>
+			<cy>36.4428550115</cy>
+			<w>43.0518062456</w>
+			<h>10.982046543</h>
+			<angle>3.2055766472</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>215.400145</cx>
-			<cy>36.442855</cy>
-			<w>42.764887</w>
-			<h>10.982047</h>
-			<angle>3.990975</angle>
+			<cx>215.400145074</cx>
+			<cy>36.4428550115</cy>
+			<w>42.7648866074</w>
+			<h>10.982046543</h>
+			<angle>3.9909748106</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>215.400145</cx>
-			<cy>36.442855</cy>
-			<w>42.764887</w>
-			<h>10.982047</h>
-			<angle>4.776373</angle>
+			<cx>215.400145074</cx>
+			<cy>36.4428550115</cy>
+			<w>42.7648866074</w>
+			<h>10.982046543</h>
+			<angle>4.776372974</angle>
 		</robndbox>
 		<extra/>
 	</object>

@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>283.422829</cx>
-			<cy>119.289088</cy>
-			<w>39.573655</w>
-			<h>9.790936</h>
-			<angle>0.465002</angle>
+			<cx>283.4228289358</cx>
+			<cy>119.2890876677</cy>
+			<w>39.5736550503</w>
+			<h>9.7909359863</h>
+			<angle>0.4650023404</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>283.422829</cx>
-			<cy>119.289088</cy>
-			<w>39.573655</w>
-			<h>9.790936</h>
-			<angle>1.250401</angle>
+			<cx>283.4228289358</cx>
+			<cy>119.2890876677</cy>
+			<w>39.5736550503</w>
+			<h>9.7909359863</h>
+			<angle>1.2504005038</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>283.422829</cx>
-			<cy>119.289088</cy>
-			<w>39.573655</w>
-			<h>9.790936</h>
-			<angle>2.035799</angle>
+			<cx>283.4228289358</cx>
+			<cy>119.2890876677</cy>
+			<w>39.5736550503</w>
+			<h>9.7909359863</h>
+			<angle>2.0357986672</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>283.422829</cx>
-			<cy>119.289088</cy>
-			<w>39.573655</w>
-			<h>9.790936</h>
-			<angle>2.821197</angle>
+			<cx>283.4228289358</cx>
+			<cy>119.2890876677</cy>
+			<w>39.5736550503</w>
+			<h>9.7909359863</h>
+			<angle>2.8211968306</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>162.877674</cx>
-			<cy>152.309584</cy>
-			<w>22.697817</w>
-			<h>9.513172</h>
-			<angle>1.619857</angle>
+			<cx>162.8776741599</cx>
+			<cy>152.3095838625</cy>
+			<w>22.6978172561</w>
+			<h>9.5131721199</h>
+			<angle>1.6198566245</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>191.610309</cx>
-			<cy>154.797555</cy>
-			<w>25.482147</w>
-			<h>9.513172</h>
-			<angle>1.644909</angle>
+			<cx>191.610309362</cx>
+			<cy>154.7975545376</cy>
+			<w>25.4821468001</w>
+			<h>9.5131721199</h>
+			<angle>1.6449088123</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>220.342945</cx>
-			<cy>157.285525</cy>
-			<w>22.697817</w>
-			<h>9.513172</h>
-			<angle>1.608569</angle>
+			<cx>220.342944564</cx>
+			<cy>157.2855252127</cy>
+			<w>22.6978172561</w>
+			<h>9.5131721199</h>
+			<angle>1.6085690087</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -123,11 +123,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>249.07558</cx>
-			<cy>159.773496</cy>
-			<w>24.009637</w>
-			<h>9.513172</h>
-			<angle>1.699289</angle>
+			<cx>249.075579766</cx>
+			<cy>159.7734958878</cy>
+			<w>24.0096374961</w>
+			<h>9.5131721199</h>
+			<angle>1.6992894276</angle>
 		</robndbox>
 		<extra/>
 	</object>

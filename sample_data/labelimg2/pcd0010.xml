@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>92.068208</cx>
-			<cy>83.780623</cy>
-			<w>20.645925</w>
-			<h>8.094237</h>
-			<angle>0.984963</angle>
+			<cx>92.0682084124</cx>
+			<cy>83.7806230239</cy>
+			<w>20.6459252962</w>
+			<h>8.0942372208</h>
+			<angle>0.9849633632</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>110.88331</cx>
-			<cy>70.03068</cy>
-			<w>23.234395</w>
-			<h>8.094237</h>
-			<angle>0.963744</angle>
+			<cx>110.8833096975</cx>
+			<cy>70.0306803528</cy>
+			<w>23.2343949868</w>
+			<h>8.0942372208</h>
+			<angle>0.9637437402</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>129.698411</cx>
-			<cy>56.280738</cy>
-			<w>22.301479</w>
-			<h>8.094237</h>
-			<angle>0.897067</angle>
+			<cx>129.6984109827</cx>
+			<cy>56.2807376818</cy>
+			<w>22.3014785379</w>
+			<h>8.0942372208</h>
+			<angle>0.8970668588</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>148.513512</cx>
-			<cy>42.530795</cy>
-			<w>20.645925</w>
-			<h>8.094237</h>
-			<angle>0.930983</angle>
+			<cx>148.5135122678</cx>
+			<cy>42.5307950108</cy>
+			<w>20.6459252962</w>
+			<h>8.0942372208</h>
+			<angle>0.9309831629</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>217.953195</cx>
-			<cy>97.080363</cy>
-			<w>38.491513</w>
-			<h>9.002303</h>
-			<angle>4.470484</angle>
+			<cx>217.9531949506</cx>
+			<cy>97.0803628536</cy>
+			<w>38.491513308</w>
+			<h>9.0023034638</h>
+			<angle>4.4704835237</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>217.953195</cx>
-			<cy>97.080363</cy>
-			<w>38.491513</w>
-			<h>9.002303</h>
-			<angle>5.517681</angle>
+			<cx>217.9531949506</cx>
+			<cy>97.0803628536</cy>
+			<w>38.491513308</w>
+			<h>9.0023034638</h>
+			<angle>5.5176810749</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>217.953195</cx>
-			<cy>97.080363</cy>
-			<w>38.491513</w>
-			<h>9.002303</h>
-			<angle>0.281693</angle>
+			<cx>217.9531949506</cx>
+			<cy>97.0803628536</cy>
+			<w>38.491513308</w>
+			<h>9.0023034638</h>
+			<angle>0.2816933189</angle>
 		</robndbox>
 		<extra/>
 	</object>

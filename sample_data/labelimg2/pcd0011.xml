@@ -18,11 +18,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>267.54396</cx>
-			<cy>159.967534</cy>
-			<w>37.128771</w>
-			<h>9.046359</h>
-			<angle>0.190589</angle>
+			<cx>267.5439595154</cx>
+			<cy>159.96753431</cy>
+			<w>37.1287708267</w>
+			<h>9.0463590224</h>
+			<angle>0.1905891861</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -33,11 +33,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>267.54396</cx>
-			<cy>159.967534</cy>
-			<w>35.843965</w>
-			<h>9.046359</h>
-			<angle>0.975987</angle>
+			<cx>267.5439595154</cx>
+			<cy>159.96753431</cy>
+			<w>35.8439645111</w>
+			<h>9.0463590224</h>
+			<angle>0.9759873495</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -48,11 +48,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>267.54396</cx>
-			<cy>159.967534</cy>
-			<w>35.843965</w>
-			<h>9.046359</h>
-			<angle>1.761386</angle>
+			<cx>267.5439595154</cx>
+			<cy>159.96753431</cy>
+			<w>35.8439645111</w>
+			<h>9.0463590224</h>
+			<angle>1.7613855129</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -63,11 +63,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>267.54396</cx>
-			<cy>159.967534</cy>
-			<w>35.843965</w>
-			<h>9.046359</h>
-			<angle>2.546784</angle>
+			<cx>267.5439595154</cx>
+			<cy>159.96753431</cy>
+			<w>35.8439645111</w>
+			<h>9.0463590224</h>
+			<angle>2.5467836763</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -78,11 +78,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>242.380597</cx>
-			<cy>68.35337</cy>
-			<w>55.110365</w>
-			<h>9.84166</h>
-			<angle>0.346151</angle>
+			<cx>242.3805965083</cx>
+			<cy>68.353369902</cy>
+			<w>55.1103651365</w>
+			<h>9.8416600803</h>
+			<angle>0.3461509092</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -93,11 +93,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>242.380597</cx>
-			<cy>68.35337</cy>
-			<w>54.223563</w>
-			<h>9.84166</h>
-			<angle>1.393348</angle>
+			<cx>242.3805965083</cx>
+			<cy>68.353369902</cy>
+			<w>54.2235628905</w>
+			<h>9.8416600803</h>
+			<angle>1.3933484604</angle>
 		</robndbox>
 		<extra/>
 	</object>
@@ -108,11 +108,11 @@
 		<truncated>0</truncated>
 		<difficult>0</difficult>
 		<robndbox>
-			<cx>242.380597</cx>
-			<cy>68.35337</cy>
-			<w>57.001449</w>
-			<h>9.84166</h>
-			<angle>2.440546</angle>
+			<cx>242.3805965083</cx>
+			<cy>68.353369902</cy>
+			<w>57.0014493833</w>
+			<h>9.8416600803</h>
+			<angle>2.4405460116</angle>
 		</robndbox>
 		<extra/>
 	</object>
