@@ -20,7 +20,7 @@ from graspdata.errors import DataError
 from graspdata.schema import GraspSet
 
 OPTS = ReadOptions()
-NUMBER = re.compile(r"^-?\d+(\.\d{1,6})?$")  # plain decimal, at most 6 places, no exponent
+NUMBER = re.compile(r"^-?\d+(\.\d{1,10})?$")  # plain decimal, at most 10 places, no exponent
 
 
 def plain_parse(path: Path) -> list[list[float]]:
@@ -288,18 +288,18 @@ def test_property_write_read_same_values(tmp_path_factory, g):
 
 def test_number_format():
     got = jacquard.format_numbers(
-        np.array([177.0, -0.0, 1e-7, -1e-7, 0.1234565, 12345678.5, 1e20, -2.5])
+        np.array([177.0, -0.0, 1e-11, -1e-11, 0.12345678905, 12345678.5, 1e20, -2.5])
     )
-    # 1e-7 rounds to 0 at 6 places; 0.1234565 → 0.123456 or 0.123457 (binary), not 7 digits.
+    # 1e-11 rounds to 0 at 10 places; 0.12345678905 → ...7890 or ...7891 (binary), not 11 digits.
     assert got[:4].tolist() == ["177", "0", "0", "0"]
-    assert got[4] in ("0.123456", "0.123457")
+    assert got[4] in ("0.123456789", "0.1234567891")
     assert got[5:].tolist() == ["12345678.5", "100000000000000000000", "-2.5"]
 
 
 def test_write_negatives_quads_and_notes(tmp_path):
     # A Cornell-like quad, not a rectangle: (0,0) (10,0) (12,5) (0,5).
     # First-edge rectangle: centre = mean = (22/4, 10/4) = (5.5, 2.5), w = |p1-p0| = 10,
-    # h = |p2-p1| = |(2, 5)| = √29 = 5.385165, θ = atan2(0, 10) = 0°.
+    # h = |p2-p1| = |(2, 5)| = √29 = 5.3851648071 (10 places), θ = atan2(0, 10) = 0°.
     quad = np.array([[[0, 0], [10, 0], [12, 5], [0, 5]]], float)
     rect = GraspSet.from_params([1, 2], [3, 4], [5, 6], [7, 8], [0.1, 0.2])
     neg = GraspSet.from_params([9, 9, 9], [9, 9, 9], [2, 2, 2], [1, 1, 1], [0, 0, 0], label=False)
@@ -314,7 +314,7 @@ def test_write_negatives_quads_and_notes(tmp_path):
     assert any("1 sample(s) without positive grasps" in n for n in rep.notes)
     assert not (tmp_path / "only_neg_grasps.txt").exists()
     first = (tmp_path / "q_grasps.txt").read_text().splitlines()[0]
-    assert first == "5.5;2.5;0;10;5.385165"
+    assert first == "5.5;2.5;0;10;5.3851648071"
 
 
 def test_write_paths_subfolders_and_escape(tmp_path):

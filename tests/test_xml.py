@@ -29,7 +29,7 @@ from graspdata.errors import DataError, Skip
 from graspdata.schema import GraspSet
 
 TWO_PI = 2 * math.pi
-NUMBER = re.compile(r"^-?\d+\.\d{1,6}$")  # robndbox values: plain decimal, always a point
+NUMBER = re.compile(r"^-?\d+\.\d{1,10}$")  # robndbox values: plain decimal, always a point
 INT = re.compile(r"^-?\d+$")
 
 
@@ -470,7 +470,7 @@ def test_round_trip_xml_to_xml(objs, src, dst, verified):
             for (_, poly), c, w, h in zip(
                 shapes, s.grasps.corners, s.grasps.w, s.grasps.h, strict=True
             ):
-                # 6 written decimals: angle off by ≤ 5e-7 rad moves a corner ≤ 5e-7·(w+h)/2
+                # 10 written decimals: angle off by ≤ 5e-11 rad; the tolerance allows far more
                 assert same_polygon(poly, c, tol=1e-5 + 1e-6 * (w + h))
 
 
@@ -535,8 +535,8 @@ def test_rolabelimg_layout(tmp_path):
     assert "<filename>pic</filename>" in text and "\t" not in text
     assert "  <object>\n    <type>robndbox</type>\n" in text
     assert "    </robndbox>\n  </object>\n" in text and "extra" not in text
-    # angle mod π: 3.5 - π = 0.358407
-    assert "<angle>0.358407</angle>" in text
+    # angle mod π: 3.5 - π = 0.3584073464 (10 places)
+    assert "<angle>0.3584073464</angle>" in text
 
 
 def test_numbers_plain_decimal(tmp_path):

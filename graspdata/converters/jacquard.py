@@ -158,10 +158,11 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
 
 # -- writing ------------------------------------------------------------------------------------
 def format_numbers(values: np.ndarray) -> np.ndarray:
-    """Plain decimals rounded to 6 places, trailing zeros trimmed, no exponent, no ``-0``."""
-    v = np.round(np.asarray(values, dtype=np.float64), 6)
+    """Plain decimals rounded to 10 places, trailing zeros trimmed, no exponent, no ``-0``
+    (the dataset's own values have ≤ 6; 10 keeps chains through other formats within 1e-6 px)."""
+    v = np.round(np.asarray(values, dtype=np.float64), 10)
     v = np.where(v == 0, 0.0, v)  # -0.0 → 0.0
-    s = np.char.rstrip(np.char.rstrip(np.char.mod("%.6f", v), "0"), ".")
+    s = np.char.rstrip(np.char.rstrip(np.char.mod("%.10f", v), "0"), ".")
     return np.where(s == "-0", "0", s)
 
 

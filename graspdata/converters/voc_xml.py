@@ -35,7 +35,8 @@ ANGLE_EPS = 1e-5  # an angle up to 2π + this is still radians (rounding in 6-de
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
 _TRY_EXTS = IMAGE_EXTS + tuple(e.upper() for e in IMAGE_EXTS)
 HEAD_BYTES = 65536  # sniff / dialect_of look at this much of a file
-DECIMALS = 6  # places written for robndbox values (the tools write 4–6)
+DECIMALS = 10  # places written for robndbox values (the tools write 4–6; 10 keeps
+# chains through other formats within 1e-6 px at any box size)
 RECT_TOL = 1e-5  # px: kept corners further than this from the written rectangle → a note
 
 _PARSER = etree.XMLParser(
