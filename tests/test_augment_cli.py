@@ -76,6 +76,8 @@ def test_jacquard_to_jacquard_with_depth_and_mask(jacquard3, tmp_path):
     rep = json.loads(r.stdout)
     assert (rep["samples_in"], rep["samples_out"], rep["copies"]) == (3, 6, 2)
     assert rep["from_format"] == rep["to_format"] == "jacquard"
+    # Rectangles stay rectangles (no "non-rectangular quads" note from the writer).
+    assert not any("rectangular" in n for n in rep["notes"]), rep["notes"]
     back = converters.read(dst, "jacquard")
     src = converters.read(jacquard3, "jacquard").by_id()
     ids = sorted(s.id for s in back)
@@ -197,6 +199,15 @@ def test_missing_image(tmp_path):
     r = run(src, tmp_path / "out")
     assert r.exit_code == 1 and "s1.png: image file not found" in r.stderr
     assert no_leftovers(tmp_path / "out")
+
+
+def test_xml_output_names_its_own_folder_and_image(tmp_path):
+    src = small_csv(tmp_path / "src", n=1)
+    r = run(src, tmp_path / "xmlout", "--to", "labelimg2", "--copies", 1)
+    assert r.exit_code == 0, r.output
+    xml = (tmp_path / "xmlout" / "s0_aug0.xml").read_text()
+    assert "<folder>xmlout</folder>" in xml and "<filename>s0_aug0.png</filename>" in xml
+    assert (tmp_path / "xmlout" / "s0_aug0.png").is_file()
 
 
 def test_image_size_disagreeing_with_annotation(tmp_path):

@@ -178,6 +178,22 @@ def test_labels_names_scores_travel_with_their_grasps():
     np.testing.assert_array_equal(res.grasps.score, [0.2, 0.3])
 
 
+def test_rectangles_stay_exact_rectangles_and_clicked_quads_stay_as_moved():
+    from graspdata.augment.augmenter import first_edge_rectangles
+
+    rect = GraspSet.from_params([300.25], [200.5], [60], [20], [0.7]).corners[0]
+    quad = rect + [[0, 0], [0.8, -0.3], [0, 0], [-0.5, 0.4]]  # a hand-clicked, skewed quad
+    g = GraspSet.from_corners(np.stack([rect, quad]))
+    t = A.Affine(rotate=(33, 33), scale=(1.1, 1.1), keep_ratio=True, p=1)
+    res = GraspAugmenter([t])(np.zeros((400, 600, 3), np.uint8), g, seed=0)
+    dev = np.abs(first_edge_rectangles(res.grasps.corners) - res.grasps.corners).max(axis=(1, 2))
+    assert dev[0] < 1e-9  # float32 keypoint rounding removed
+    assert dev[1] > 0.3  # the clicked quad keeps its shape (0.5–0.8 px offsets, ×1.1)
+    # Snapping moves corners by rounding noise only: (x, y, w, h) as albumentations moved them.
+    np.testing.assert_allclose(res.grasps.w[0], 66.0, rtol=1e-5)  # 60 × 1.1
+    np.testing.assert_allclose(res.grasps.h[0], 22.0, rtol=1e-5)  # 20 × 1.1
+
+
 def test_json_round_trip_gives_the_same_output(tmp_path):
     steps = DefaultPipeline(crop=(300, 200)).build(400, 300)
     path = tmp_path / "pipe.json"

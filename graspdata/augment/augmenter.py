@@ -57,6 +57,37 @@ def _as_pipeline(pipeline) -> Pipeline:
     return FixedPipeline([pipeline])
 
 
+def first_edge_rectangles(corners: np.ndarray) -> np.ndarray:
+    """The exact rectangle each quad's first-edge rule describes (centre = corner mean,
+    w = |p1 − p0| along p0→p1, h = |p2 − p1|), keeping the quad's winding (unlike
+    ``corners_from_params``, which always winds one way: a flipped grasp keeps its mirror)."""
+    c = np.asarray(corners, dtype=np.float64)
+    centre = c.mean(axis=1)
+    e0, e1 = c[:, 1] - c[:, 0], c[:, 2] - c[:, 1]
+    w = np.linalg.norm(e0, axis=-1)
+    h = np.linalg.norm(e1, axis=-1)
+    u = np.divide(e0, w[:, None], out=np.tile([1.0, 0.0], (len(c), 1)), where=w[:, None] > 0)
+    side = np.where(e1[:, 0] * -u[:, 1] + e1[:, 1] * u[:, 0] < 0, -1.0, 1.0)
+    n = np.stack([-u[:, 1], u[:, 0]], axis=-1) * side[:, None]
+    a, b = u * (w / 2)[:, None], n * (h / 2)[:, None]
+    return np.stack([centre - a - b, centre + a - b, centre + a + b, centre - a + b], axis=1)
+
+
+def snap_rectangles(before: np.ndarray, after: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """Grasps that were exact rectangles before come out as exact rectangles: albumentations
+    rounds keypoints to float32 (≈1e-4 px at 1000 px), which would make every rectangle a
+    'hand-clicked quad' to the writers. Other quads (real Cornell clicks) are left as moved."""
+    if not len(before):
+        return after
+    scale = np.maximum(1.0, np.abs(before).max(axis=(1, 2)))
+    exact = np.abs(first_edge_rectangles(before) - before).max(axis=(1, 2)) <= tol * scale
+    if not exact.any():
+        return after
+    out = after.copy()
+    out[exact] = first_edge_rectangles(after[exact])
+    return out
+
+
 class GraspAugmenter:
     """Apply ``pipeline`` (a :class:`DefaultPipeline`, a loaded :class:`FixedPipeline`, an
     ``A.Compose`` or a list of transforms; checked, refused steps raise) to samples.
@@ -143,8 +174,9 @@ class GraspAugmenter:
         out = compose(**data)
 
         corners = self._reassemble(out, n)
-        moved = kept.with_corners(corners)
         self._check_similarity(kept.corners, corners)
+        corners = snap_rectangles(kept.corners, corners)
+        moved = kept.with_corners(corners)
         oh, ow = out["image"].shape[:2]
         inside = (moved.x >= 0) & (moved.x < ow) & (moved.y >= 0) & (moved.y < oh)
         dropped = int((~finite).sum() + (~inside).sum())

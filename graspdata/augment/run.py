@@ -92,10 +92,11 @@ def _carry_meta(meta: dict, n: int, index: np.ndarray) -> dict:
 
 
 def augment_sample(
-    aug: GraspAugmenter, s: Sample, copies: int, seed: int, scratch: Path
+    aug: GraspAugmenter, s: Sample, copies: int, seed: int, scratch: Path, folder: str = "images"
 ) -> SampleResult:
     """Decode ``s`` once, make ``copies`` augmented copies, write their images under
-    ``scratch`` and return the new samples (ids ``<id>_aug<k>``) pointing at them."""
+    ``scratch`` and return the new samples (ids ``<id>_aug<k>``) pointing at them. ``folder``:
+    the name of the images' folder (the output folder's name)."""
     t0 = time.perf_counter()
     if s.image is None:
         raise DataError(f"sample {s.id!r} has no image to augment", s.annotation)
@@ -121,7 +122,9 @@ def augment_sample(
                 "Normalize?): such steps belong in training, not in files written to disk"
             )
         new_id = f"{s.id}_aug{k}"
-        img_path = safe_join(scratch, f"image/{new_id}{suffix}")
+        # images/<DST name>/...: a writer that records the image's folder (XML <folder>)
+        # then names DST, where the image ends up, not this scratch folder.
+        img_path = safe_join(scratch, f"images/{folder}/{new_id}{suffix}")
         _write(img_path, encode(r.image, suffix))
         depth_path = mask_path = None
         if r.depth is not None:
@@ -166,8 +169,7 @@ def _init_worker(pipeline: Pipeline) -> None:
 
 
 def _worker_task(args) -> SampleResult:
-    s, copies, seed, scratch = args
-    return augment_sample(_WORKER["aug"], s, copies, seed, scratch)
+    return augment_sample(_WORKER["aug"], *args)
 
 
 def _mp_context():
@@ -232,7 +234,8 @@ def augment_dataset(
     out: list[Sample] = []
     with staged_dir(Path(dst), overwrite=overwrite) as stage:
         scratch = stage / SCRATCH
-        tasks = [(s, copies, seed, scratch) for s in ds.samples]
+        name = Path(dst).resolve().name or "images"
+        tasks = [(s, copies, seed, scratch, name) for s in ds.samples]
         if jobs > 1 and len(tasks) > 1:
             with ProcessPoolExecutor(
                 min(jobs, len(tasks)),
