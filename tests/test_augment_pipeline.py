@@ -253,6 +253,19 @@ def test_same_seed_same_output_other_seed_other_output():
     np.testing.assert_array_equal(a.image, d.image)
 
 
+def test_augmenter_pickles_for_worker_processes():
+    import pickle
+
+    rng = np.random.default_rng(2)
+    img = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    g = GraspSet.from_params([80], [60], [40], [20], [0.5])
+    aug = GraspAugmenter(DefaultPipeline())
+    a = aug(img, g, seed=8)
+    b = pickle.loads(pickle.dumps(aug))(img, g, seed=8)
+    np.testing.assert_array_equal(a.image, b.image)
+    np.testing.assert_array_equal(a.grasps.corners, b.grasps.corners)
+
+
 def test_transforms_draw_independently():
     """albumentations' set_random_seed(s) gives every child the same stream, so two p=0.5
     steps fire together or not at all; our shared random state must give all four combinations

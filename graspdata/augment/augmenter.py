@@ -103,6 +103,10 @@ class GraspAugmenter:
         self.pipeline = _as_pipeline(pipeline)
         self._composes: dict = {}
 
+    def __getstate__(self) -> dict:
+        # Pickled into DataLoader / pool workers: the pipeline only, Composes are rebuilt there.
+        return {"pipeline": self.pipeline, "_composes": {}}
+
     def compose(self, width: int, height: int):
         """The albumentations Compose used for images of this size (built once, cached)."""
         key = (width, height) if self.pipeline.size_dependent else None
