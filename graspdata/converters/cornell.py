@@ -359,11 +359,6 @@ def _tiff_info(path: Path) -> tuple[int, int, int, int] | None:
     return tags.get(259, 1), tags.get(258, 1), tags.get(339, 1), tags.get(277, 1)
 
 
-def _rgb_png_ok(path: Path) -> bool:
-    hdr = _png_header(path)
-    return hdr is not None and hdr[2] == 8 and hdr[3] == 2
-
-
 def _encode_rgb(src: Path, dst: Path) -> tuple[int, int]:
     """Re-encode any image cv2 reads as an 8-bit 3-channel PNG; returns its (w, h)."""
     import cv2
@@ -404,17 +399,17 @@ def _encode_depth(src: Path, dst: Path) -> None:
 
 
 def _place_image(src: Path, dst: Path, mode: str, cornell: bool) -> tuple[bool, tuple | None]:
-    """Place an RGB image; under Cornell naming re-encode unless it is already 8-bit RGB PNG.
-    Returns (placed, size or None)."""
-    hdr = _png_header(src)
-    size = (hdr[0], hdr[1]) if hdr else None
+    """Place an RGB image; under Cornell naming re-encode unless it is already an 8-bit RGB
+    PNG (IHDR bit depth 8, colour type 2). Returns (placed, (w, h) where known)."""
     if mode == "none":
-        return False, size
+        hdr = _png_header(src) if cornell else None
+        return False, hdr[:2] if hdr else None
     if not Path(src).is_file():
         raise DataError("image file not found", src)
-    if cornell and not _rgb_png_ok(src):
+    hdr = _png_header(src)
+    if cornell and not (hdr and hdr[2] == 8 and hdr[3] == 2):
         return True, _encode_rgb(src, dst)
-    return place_file(src, dst, mode), size
+    return place_file(src, dst, mode), hdr[:2] if hdr else None
 
 
 def _place_depth(src: Path, dst: Path, mode: str, cornell: bool) -> bool:
@@ -482,7 +477,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
             ext = ".png" if cornell else Path(s.image).suffix.lower()
             placed, got = _place_image(Path(s.image), Path(f"{base}r{ext}"), opts.images, cornell)
             rep.images += placed
-            size = size or got
+            size = got or size  # the file the loaders will open wins over the annotation
         if s.depth is not None:
             ext = ".tiff" if cornell else Path(s.depth).suffix.lower()
             rep.images += _place_depth(Path(s.depth), Path(f"{base}d{ext}"), opts.images, cornell)
