@@ -348,7 +348,7 @@ def _lost(sk: Skip) -> str:
 
 def _image_checks(s: Sample, f: str, decode: bool, problems: list[Problem]):
     """Missing / unreadable image and size mismatch; returns the size to check centres."""
-    from .converters.voc_xml import image_header
+    from .converters.imageinfo import image_size
 
     if s.image is None:
         problems.append(Problem(ERROR, "missing-image", f, "no image file found", sample=s.id))
@@ -359,8 +359,7 @@ def _image_checks(s: Sample, f: str, decode: bool, problems: list[Problem]):
             Problem(ERROR, "missing-image", f, f"image {p} does not exist", sample=s.id)
         )
         return s.size
-    hdr = image_header(p)
-    got = None if hdr is None else (hdr[0], hdr[1])
+    got = image_size(p)
     if decode or got is None:
         from .viz import quiet_imread
 

@@ -621,6 +621,8 @@ def test_image_headers(tmp_path):
         ("b.jpg", np.zeros((7, 9), np.uint8), 1),
         ("c.jpg", np.zeros((7, 9, 3), np.uint8), 3),
         ("d.bmp", np.zeros((7, 9, 3), np.uint8), 3),
+        ("f.png", np.zeros((7, 9, 4), np.uint8), 3),  # RGBA: <depth> 3 as the tools store it
+        ("g.png", np.zeros((7, 9), np.uint16), 1),
     ):
         cv2.imwrite(str(tmp_path / name), img)
         assert voc_xml.image_header(tmp_path / name) == (9, 7, depth), name

@@ -31,6 +31,7 @@ from ..errors import DataError, Skip, UsageError
 from ..outputs import safe_join
 from ..schema import GraspSet
 from .base import ReadOptions, WriteOptions, WriteReport, place_file, read_text, walk_files
+from .imageinfo import read_header
 
 NAME = "cornell"
 
@@ -192,19 +193,6 @@ def read_corners(path: Path, edge: str = "first") -> tuple[np.ndarray, list[Skip
 # -- reading --------------------------------------------------------------------------------
 
 
-def _png_header(path: Path) -> tuple[int, int, int, int] | None:
-    """(width, height, bit depth, colour type) from a PNG's IHDR, without decoding."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(26)
-    except OSError:
-        return None
-    if len(head) < 26 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
-        return None
-    w, h = struct.unpack(">II", head[16:24])
-    return w, h, head[24], head[25]
-
-
 def _first_existing(base: Path, stem: str, exts: tuple[str, ...]) -> Path | None:
     for e in exts:
         p = f"{base}/{stem}{e}"
@@ -273,9 +261,9 @@ def read_file(
     label = np.concatenate(labels) if labels else np.zeros(0, bool)
     size = None
     if image is not None:
-        hdr = _png_header(image)
+        hdr = read_header(image)
         if hdr is not None:
-            size = (hdr[0], hdr[1])
+            size = hdr.size
         elif layout == "cornell" and _CORNELL_ID.fullmatch(sid):
             size = CORNELL_SIZE
     sample = Sample(
@@ -402,14 +390,14 @@ def _place_image(src: Path, dst: Path, mode: str, cornell: bool) -> tuple[bool, 
     """Place an RGB image; under Cornell naming re-encode unless it is already an 8-bit RGB
     PNG (IHDR bit depth 8, colour type 2). Returns (placed, (w, h) where known)."""
     if mode == "none":
-        hdr = _png_header(src) if cornell else None
-        return False, hdr[:2] if hdr else None
+        hdr = read_header(src) if cornell else None
+        return False, hdr.size if hdr else None
     if not Path(src).is_file():
         raise DataError("image file not found", src)
-    hdr = _png_header(src)
-    if cornell and not (hdr and hdr[2] == 8 and hdr[3] == 2):
+    hdr = read_header(src)
+    if cornell and not (hdr and hdr.is_rgb8_png):
         return True, _encode_rgb(src, dst)
-    return place_file(src, dst, mode), hdr[:2] if hdr else None
+    return place_file(src, dst, mode), hdr.size if hdr else None
 
 
 def _place_depth(src: Path, dst: Path, mode: str, cornell: bool) -> bool:

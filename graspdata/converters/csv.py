@@ -25,6 +25,7 @@ from ..errors import DataError, Skip
 from ..outputs import atomic_write_text, safe_join
 from ..schema import GraspSet, params_from_corners, wrap_pi
 from .base import ReadOptions, WriteOptions, WriteReport, place_file, walk_files
+from .imageinfo import image_size
 
 NAME = "csv"
 FILENAME = "grasps.csv"
@@ -220,7 +221,9 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
         if img:
             img_path = Path(img) if os.path.isabs(img) else folder / img
         samples.append(
-            Sample(id=str(sid), grasps=g, image=img_path, annotation=path, size=_png_size(img_path))
+            Sample(
+                id=str(sid), grasps=g, image=img_path, annotation=path, size=image_size(img_path)
+            )
         )
     skips: list[Skip] = []
     bad_rows = np.flatnonzero(reasons != "")
@@ -228,12 +231,6 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
         lines = _row_lines(path, n)
         skips = [Skip(str(path), str(reasons[i]), int(lines[i])) for i in bad_rows]
     return samples, skips
-
-
-def _png_size(path: Path | None) -> tuple[int, int] | None:
-    from .jacquard import png_size
-
-    return png_size(path)
 
 
 # -- writing ------------------------------------------------------------------------------------

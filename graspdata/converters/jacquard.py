@@ -22,10 +22,10 @@ from ..errors import DataError, Skip
 from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
 from ..schema import GraspSet, corners_from_params
 from .base import ReadOptions, WriteOptions, WriteReport, place_file, read_text, walk_files
+from .imageinfo import PNG_SIGNATURE, image_size
 
 NAME = "jacquard"
 SUFFIX = "_grasps.txt"
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 DEPTH_SUFFIXES = ("_perfect_depth.tiff", "_stereo_depth.tiff")
 # Kept corners further than this (px) from their first-edge rectangle are "not a rectangle".
 RECT_TOL = 1e-6
@@ -62,20 +62,6 @@ def sniff(path: Path) -> bool:
         except ValueError:
             return False
     return True
-
-
-def png_size(path: Path | None) -> tuple[int, int] | None:
-    """(width, height) from a PNG's IHDR chunk, without decoding; None if not a PNG."""
-    if path is None:
-        return None
-    try:
-        with open(path, "rb") as f:
-            head = f.read(24)
-    except OSError:
-        return None
-    if len(head) < 24 or not head.startswith(PNG_SIGNATURE) or head[12:16] != b"IHDR":
-        return None
-    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
 
 
 def _sample_files(path: Path, sid: str) -> tuple[Path | None, Path | None, Path | None]:
@@ -150,7 +136,7 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
         depth=depth,
         mask=mask,
         annotation=path,
-        size=png_size(image),
+        size=image_size(image),
         meta=meta,
     )
     return [sample], skips

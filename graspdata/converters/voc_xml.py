@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import re
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +27,7 @@ from ..errors import DataError, Skip, UsageError
 from ..outputs import atomic_write_bytes, safe_join
 from ..schema import GraspSet, wrap_pi
 from .base import ReadOptions, WriteOptions, WriteReport, place_file, walk_files
+from .imageinfo import read_header
 
 DIALECTS = ("labelimg2", "rolabelimg")
 TWO_PI = 2.0 * np.pi
@@ -557,45 +557,11 @@ def _check_write_opts(opts: WriteOptions, dialect: str) -> None:
 
 
 def image_header(path: Path | None) -> tuple[int, int, int] | None:
-    """(width, height, depth) from a PNG, JPEG or BMP header; depth 1 for grayscale, else 3
-    (as the tools store it). None for other files or unreadable headers."""
-    if path is None:
+    """(width, height, depth) as the tools store ``<size>``: depth 1 for grayscale, else 3."""
+    hdr = read_header(path)
+    if hdr is None:
         return None
-    try:
-        with open(path, "rb") as f:
-            head = f.read(32)
-            if head.startswith(b"\x89PNG\r\n\x1a\n") and head[12:16] == b"IHDR":
-                w, h = struct.unpack(">II", head[16:24])
-                return w, h, 1 if head[25] in (0, 4) else 3
-            if head.startswith(b"BM") and len(head) >= 26:
-                w, h = struct.unpack("<ii", head[18:26])
-                return w, abs(h), 3
-            if head.startswith(b"\xff\xd8"):
-                return _jpeg_size(f)
-    except (OSError, struct.error, IndexError):
-        return None
-    return None
-
-
-def _jpeg_size(f) -> tuple[int, int, int] | None:
-    f.seek(2)
-    while True:
-        b = f.read(1)
-        while b == b"\xff":
-            b = f.read(1)
-        if not b:
-            return None
-        marker = b[0]
-        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
-            continue
-        (length,) = struct.unpack(">H", f.read(2))
-        if length < 2:
-            return None
-        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
-            seg = f.read(6)
-            h, w = struct.unpack(">HH", seg[1:5])
-            return w, h, 1 if seg[5] == 1 else 3
-        f.seek(length - 2, 1)
+    return hdr.width, hdr.height, 1 if hdr.channels in (1, 2) else 3
 
 
 def _xml_corners(g: GraspSet, opening_h: bool) -> np.ndarray:
