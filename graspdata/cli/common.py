@@ -49,3 +49,54 @@ jobs_option = click.option(
 strict_option = click.option(
     "--strict", is_flag=True, help="Fail (exit 1, nothing written) if any record is skipped."
 )
+
+
+def read_options(fn: Callable) -> Callable:
+    """The reading options of every command that reads a dataset; the command receives them
+    as one ``read_opts`` (a :class:`~graspdata.converters.base.ReadOptions`)."""
+    from ..converters.base import ReadOptions
+
+    @functools.wraps(fn)
+    def wrapper(*args, angle_unit, opening_edge, bndbox, cornell_edge, **kwargs):
+        ro = ReadOptions(
+            angle_unit=angle_unit,
+            opening_edge=opening_edge,
+            bndbox=bndbox,
+            cornell_edge=cornell_edge,
+        )
+        return fn(*args, read_opts=ro, **kwargs)
+
+    options = [
+        click.option(
+            "--angle-unit",
+            type=click.Choice(["rad", "deg"]),
+            default="rad",
+            show_default=True,
+            help="Unit of the XML <angle> values read (the tools write radians).",
+        ),
+        click.option(
+            "--opening-edge",
+            type=click.Choice(["w", "h"]),
+            default="w",
+            show_default=True,
+            help="XML edge the annotator drew along the gripper opening (h: swap w/h, turn θ 90°).",
+        ),
+        click.option(
+            "--bndbox",
+            type=click.Choice(["grasp", "skip"]),
+            default="grasp",
+            show_default=True,
+            help="Axis-aligned XML <bndbox> objects: read as θ = 0 grasps, or skip them (counted).",
+        ),
+        click.option(
+            "--cornell-edge",
+            type=click.Choice(["first", "literal"]),
+            default="first",
+            show_default=True,
+            help="Cornell: first edge = gripper opening (GG-CNN, GR-ConvNet), or the Cornell "
+            "readme's literal reading (first edge = a jaw plate).",
+        ),
+    ]
+    for option in reversed(options):
+        wrapper = option(wrapper)
+    return wrapper

@@ -9,7 +9,14 @@ import click
 from .. import converters
 from ..errors import DataError, Skip
 from ..outputs import check_src_dst, staged_dir
-from .common import echo_json, handle_errors, jobs_option, json_option, strict_option
+from .common import (
+    echo_json,
+    handle_errors,
+    jobs_option,
+    json_option,
+    read_options,
+    strict_option,
+)
 
 _FORMATS = click.Choice(list(converters.FORMATS))
 
@@ -53,25 +60,11 @@ def detect(path: Path) -> None:
     "so GG-CNN / GR-ConvNet loaders read DST unchanged.",
 )
 @click.option(
-    "--angle-unit",
-    type=click.Choice(["rad", "deg"]),
-    default="rad",
-    show_default=True,
-    help="Unit of the XML <angle> values read (the tools write radians).",
-)
-@click.option(
     "--out-angle-unit",
     type=click.Choice(["rad", "deg"]),
     default="rad",
     show_default=True,
     help="Unit of the XML <angle> values written.",
-)
-@click.option(
-    "--opening-edge",
-    type=click.Choice(["w", "h"]),
-    default="w",
-    show_default=True,
-    help="XML edge the annotator drew along the gripper opening (h: swap w/h, turn θ 90°).",
 )
 @click.option(
     "--out-opening-edge",
@@ -80,21 +73,7 @@ def detect(path: Path) -> None:
     show_default=True,
     help="XML edge to write the gripper opening along.",
 )
-@click.option(
-    "--bndbox",
-    type=click.Choice(["grasp", "skip"]),
-    default="grasp",
-    show_default=True,
-    help="Axis-aligned <bndbox> objects: read as θ = 0 grasps, or skip them (counted).",
-)
-@click.option(
-    "--cornell-edge",
-    type=click.Choice(["first", "literal"]),
-    default="first",
-    show_default=True,
-    help="Cornell input: first edge = gripper opening (GG-CNN, GR-ConvNet), or the Cornell "
-    "readme's literal reading (first edge = a jaw plate).",
-)
+@read_options
 @strict_option
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty DST.")
 @jobs_option
@@ -108,12 +87,9 @@ def convert(
     images: str,
     cornell_style: str,
     naming: str,
-    angle_unit: str,
     out_angle_unit: str,
-    opening_edge: str,
     out_opening_edge: str,
-    bndbox: str,
-    cornell_edge: str,
+    read_opts: converters.ReadOptions,
     strict: bool,
     overwrite: bool,
     jobs: int,
@@ -129,12 +105,6 @@ def convert(
     Example: graspdata convert labels/ cornell_out/ --to cornell --naming cornell
     """
     check_src_dst(src, dst)
-    ropts = converters.ReadOptions(
-        angle_unit=angle_unit,
-        opening_edge=opening_edge,
-        bndbox=bndbox,
-        cornell_edge=cornell_edge,
-    )
     wopts = converters.WriteOptions(
         images=images,
         cornell_style=cornell_style,
@@ -143,7 +113,7 @@ def convert(
         opening_edge=out_opening_edge,
     )
     src_fmt = src_fmt or converters.detect(src)
-    ds = converters.read(src, src_fmt, ropts, jobs=jobs)
+    ds = converters.read(src, src_fmt, read_opts, jobs=jobs)
     if strict and ds.skips:
         _report(src, dst, src_fmt, dst_fmt, ds, None, as_json, written=False)
         raise DataError(f"{ds.n_skipped} record(s) skipped with --strict; nothing written", src)

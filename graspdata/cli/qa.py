@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import math
 import sys
 from pathlib import Path
@@ -12,56 +11,23 @@ import click
 from .. import converters
 from ..converters.base import ReadOptions
 from ..errors import UsageError
-from .common import EXIT_DATA, echo_json, handle_errors, jobs_option, json_option
+from .common import EXIT_DATA, echo_json, handle_errors, jobs_option, json_option, read_options
 
 
-def read_options(fn):
+def data_options(fn):
     """--from and the reading options every QA command shares."""
-    opts = [
-        click.option(
-            "--from",
-            "src_fmt",
-            type=click.Choice(list(converters.FORMATS)),
-            help="Format of DATA (default: detected).",
-        ),
-        click.option(
-            "--angle-unit",
-            type=click.Choice(["rad", "deg"]),
-            default="rad",
-            show_default=True,
-            help="Unit of XML <angle> values.",
-        ),
-        click.option(
-            "--opening-edge",
-            type=click.Choice(["w", "h"]),
-            default="w",
-            show_default=True,
-            help="XML edge drawn along the gripper opening (h: swap w/h).",
-        ),
-        click.option(
-            "--cornell-edge",
-            type=click.Choice(["first", "literal"]),
-            default="first",
-            show_default=True,
-            help="Cornell: first edge = opening (GG-CNN), or the readme's literal reading.",
-        ),
-    ]
-    for o in reversed(opts):
-        fn = o(fn)
-
-    @functools.wraps(fn)
-    def wrapper(*args, angle_unit, opening_edge, cornell_edge, **kwargs):
-        ro = ReadOptions(
-            angle_unit=angle_unit, opening_edge=opening_edge, cornell_edge=cornell_edge
-        )
-        return fn(*args, read_opts=ro, **kwargs)
-
-    return wrapper
+    fn = read_options(fn)
+    return click.option(
+        "--from",
+        "src_fmt",
+        type=click.Choice(list(converters.FORMATS)),
+        help="Format of DATA (default: detected).",
+    )(fn)
 
 
 @click.command()
 @click.argument("data", type=click.Path(exists=True, path_type=Path))
-@read_options
+@data_options
 @jobs_option
 @json_option
 @handle_errors
@@ -123,7 +89,7 @@ def stats(
 
 @click.command()
 @click.argument("data", type=click.Path(exists=True, path_type=Path))
-@read_options
+@data_options
 @click.option(
     "--tolerance",
     type=click.FloatRange(0),
@@ -196,7 +162,7 @@ def validate(
     required=True,
     help="Folder for the PNGs (one per sample, plus contact_sheet.png).",
 )
-@read_options
+@data_options
 @click.option(
     "--limit", type=click.IntRange(1), default=None, help="Draw only the first N samples."
 )

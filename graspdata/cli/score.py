@@ -13,7 +13,7 @@ from .. import converters, metrics, predictions
 from ..converters.base import ReadOptions
 from ..errors import UsageError
 from ..outputs import atomic_write_text
-from .common import echo_json, handle_errors, jobs_option, json_option
+from .common import echo_json, handle_errors, jobs_option, json_option, read_options
 
 _FORMATS = list(converters.FORMATS)
 PER_IMAGE_COLUMNS = [
@@ -122,27 +122,7 @@ def _num(v: float) -> float | None:
     metavar="FILE.csv",
     help="Also write one CSV row per ground-truth image (written atomically).",
 )
-@click.option(
-    "--angle-unit",
-    type=click.Choice(["rad", "deg"]),
-    default="rad",
-    show_default=True,
-    help="Unit of the XML <angle> values in --gt (the tools write radians).",
-)
-@click.option(
-    "--opening-edge",
-    type=click.Choice(["w", "h"]),
-    default="w",
-    show_default=True,
-    help="XML --gt: edge the annotator drew along the gripper opening.",
-)
-@click.option(
-    "--cornell-edge",
-    type=click.Choice(["first", "literal"]),
-    default="first",
-    show_default=True,
-    help="Cornell --gt: first edge = gripper opening (GG-CNN), or the readme's literal reading.",
-)
+@read_options
 @jobs_option
 @json_option
 @handle_errors
@@ -159,9 +139,7 @@ def score(
     default_jaw: float | None,
     ignore_unknown: bool,
     per_image: Path | None,
-    angle_unit: str,
-    opening_edge: str,
-    cornell_edge: str,
+    read_opts: ReadOptions,
     jobs: int,
     as_json: bool,
 ) -> None:
@@ -175,9 +153,8 @@ def score(
     """
     if per_image is not None and per_image.exists() and per_image.is_dir():
         raise UsageError(f"--per-image {per_image} is a folder")
-    opts = ReadOptions(angle_unit=angle_unit, opening_edge=opening_edge, cornell_edge=cornell_edge)
     click.echo(f"reading ground truth {gt_path} ...", err=True)
-    gt = converters.read(gt_path, gt_format, opts, jobs=jobs)
+    gt = converters.read(gt_path, gt_format, read_opts, jobs=jobs)
     if gt.skips:
         click.echo(
             f"warning: ground truth: {len(gt.skips)} records skipped "
