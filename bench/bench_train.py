@@ -36,20 +36,24 @@ def curve_printer(t_start: float):
     rows = []
 
     def show(r: dict) -> None:
+        """One line per evaluation (rows without validation are only kept)."""
         rows.append(r)
-        acc = r.get("val_acc")
-        tail = (
-            ""
-            if acc is None
-            else (f"  acc {100 * acc:5.1f} %  strict {100 * r['val_acc_strict']:5.1f} %")
-        )
+        if r.get("val_acc") is None:
+            return
         print(
-            f"  {r['time_s'] / 60:6.2f} min  epoch {r['epoch']:>6}  step {r['step']:5d}  "
-            f"loss {r['loss']:.3f} (hm {r['hm']:.3f})" + tail + f"  load {os.getloadavg()[0]:.1f}",
+            f"  {r['time_s'] / 60:6.2f} min  epoch {r['epoch']:>7}  step {r['step']:5d}  "
+            f"loss {r['loss']:.3f} (hm {r['hm']:.3f})  acc {100 * r['val_acc']:5.1f} %  "
+            f"strict {100 * r['val_acc_strict']:5.1f} %  (validation {r['val_s']:.0f} s, "
+            f"load {os.getloadavg()[0]:.1f})",
             flush=True,
         )
 
     return rows, show
+
+
+def val_share(rows: list[dict], total_s: float) -> str:
+    v = sum(r.get("val_s", 0.0) for r in rows)
+    return f"{v / 60:.1f} of the {total_s / 60:.1f} min were validation"
 
 
 def passes(rows: list[dict], level: float) -> str:
@@ -98,7 +102,7 @@ def synthetic(args, work: Path) -> None:
         print(
             f"best {100 * s['best_acc']:.1f} % in {s['time_s'] / 60:.1f} min, {s['steps']} "
             f"steps; ≥ 90 %: {passes(rows, 0.9)}; ≥ 95 %: {passes(rows, 0.95)}; "
-            f"≥ 99 %: {passes(rows, 0.99)}",
+            f"≥ 99 %: {passes(rows, 0.99)}; {val_share(rows, s['time_s'])}",
             flush=True,
         )
 
@@ -137,10 +141,12 @@ def jacquard(args, work: Path) -> None:
     )
     rows, show = curve_printer(time.perf_counter())
     s = train(tr, va, cfg, work / "run_jacquard", on_eval=show, log=lambda msg: None)
-    last = rows[-1] if rows else {}
+    accs = [r["val_acc"] for r in rows if r.get("val_acc") is not None]
+    tail = accs[-5:]
     print(
-        f"jacquard: best validation accuracy {100 * s['best_acc']:.1f} % "
-        f"({len(va)} scenes; last {100 * last.get('val_acc', float('nan')):.1f} %), "
+        f"jacquard: {len(va)} validation scenes; accuracy at the last {len(tail)} evaluations "
+        f"{', '.join(f'{100 * a:.0f}' for a in tail)} % (mean {100 * sum(tail) / len(tail):.0f} %"
+        f"); best {100 * s['best_acc']:.0f} % (a maximum over {len(accs)} noisy evaluations); "
         f"{s['steps']} steps in {s['time_s'] / 60:.1f} min",
         flush=True,
     )

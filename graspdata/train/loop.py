@@ -51,6 +51,7 @@ LOG_FIELDS = [
     "val_acc",
     "val_acc_strict",
     "val_images",
+    "val_s",
     "best_acc",
 ]
 STRICT = {"iou_threshold": 0.5, "angle_threshold": math.radians(15)}
@@ -60,11 +61,14 @@ def stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def check_samples(samples: Sequence[Sample], what: str) -> list[Sample]:
-    """Samples with at least one positive grasp; DataError when there is none at all."""
+def check_samples(samples: Sequence[Sample], what: str, keep_empty: bool) -> list[Sample]:
+    """The samples, less those without a positive grasp unless ``keep_empty`` (training keeps
+    them: all-background heatmaps); DataError when no sample has a positive grasp."""
     if not samples:
         raise DataError(f"the {what} set has no samples")
     keep = [s for s in samples if len(s.grasps) and s.grasps.label.any()]
+    if keep and keep_empty:
+        return list(samples)
     if not keep:
         root = samples[0].annotation or samples[0].image
         raise DataError(
@@ -194,11 +198,11 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
         torch.set_num_threads(max(1, torch.get_num_threads() // info.world))
     if cfg.batch_size % info.world:
         raise UsageError(f"batch size {cfg.batch_size} is not a multiple of {info.world} processes")
-    train_samples = check_samples(train_samples, "training")
+    train_samples = check_samples(train_samples, "training", keep_empty=True)
     dropped_val = 0
     if val_samples:
         n_val = len(val_samples)
-        val_samples = check_samples(val_samples, "validation")
+        val_samples = check_samples(val_samples, "validation", keep_empty=False)
         dropped_val = n_val - len(val_samples)
     cuda = info.device.startswith("cuda")
     torch.manual_seed(cfg.seed)
@@ -345,7 +349,9 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
         )
         dist.sync_buffers(model, info)
         if validate and val_ds is not None:
+            t_val = time.perf_counter()
             row.update(evaluate(model, val_ds, info, cfg, max(1, per_rank * 2)))
+            row["val_s"] = round(time.perf_counter() - t_val, 2)
         return row
 
     while state.epoch < cfg.epochs and not stop:
