@@ -71,3 +71,14 @@ def test_paper_preset_is_the_published_protocol():
     assert q.model.decoder == "conv" and q.loss.size == 0.5 and q.epochs == 3
     with pytest.raises(UsageError, match="unknown backbone"):
         preset("paper", backbone="vgg16")
+
+
+def test_negative_only_images_train_but_do_not_validate():
+    from graspdata.train.loop import check_samples
+
+    pos = Sample("a", GraspSet.from_params(10, 10, 8, 4, 0.0))
+    neg = Sample("b", GraspSet.from_params(10, 10, 8, 4, 0.0, label=False))
+    assert check_samples([pos, neg], "training", keep_empty=True) == [pos, neg]
+    assert check_samples([pos, neg], "validation", keep_empty=False) == [pos]
+    with pytest.raises(DataError, match="no positive grasps in its 1 samples"):
+        check_samples([neg], "training", keep_empty=True)
