@@ -7,7 +7,8 @@ a linear layer; FLOPs = 2 × MACs. BatchNorm, activations, pooling and the atten
 element-wise products are left out (a few % at most). Shapes come from a forward on torch's
 "meta" device (no arithmetic), so counting is instant.
 
-CPU latency: batch 1, 512×512, eval mode, inference_mode, median of --runs after warm-up. GPU
+CPU latency: batch 1, 512×512, eval mode, inference_mode, the minimum of --runs after a
+warm-up (other processes on a shared machine only ever add time). GPU
 FPS (fp32 and AMP, batch 1) of the paper configuration only where CUDA is available.
 
     python bench/bench_model.py [--runs 3] [--latency table1|all|none] [--size 512]
@@ -80,7 +81,25 @@ def latency(fn, x: torch.Tensor, runs: int, warmup: int = 1) -> float:
             t = time.perf_counter()
             fn(x)
             ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
+    return min(ts)  # on a shared machine the minimum is the least disturbed figure
+
+
+def decoder_times(channels: int, side: int, runs: int) -> list[tuple[float, float]]:
+    """(min, median) ms of the conv and the gsconv decoder on one (1, C, side, side) map."""
+    from graspdata.train.decoder import Decoder
+
+    decs = [Decoder(channels, k).eval() for k in ("conv", "gsconv")]
+    x = torch.randn(1, channels, side, side)
+    times: list[list[float]] = [[], []]
+    with torch.inference_mode():
+        for d in decs:
+            d(x)
+        for _ in range(runs):
+            for i, d in enumerate(decs):
+                t = time.perf_counter()
+                d(x)
+                times[i].append(1000 * (time.perf_counter() - t))
+    return [(min(t), statistics.median(t)) for t in times]
 
 
 def gpu_fps(cfg: ModelConfig, size: int, runs: int = 100) -> tuple[float, float]:
@@ -111,6 +130,7 @@ def main() -> None:
         help="table1: latency of the 5 variants on ResNet50 and of every backbone "
         "in the paper's configuration; all: the whole grid",
     )
+    ap.add_argument("--decoder-runs", type=int, default=30)
     ap.add_argument("--threads", type=int, default=None)
     a = ap.parse_args()
     if a.threads:
@@ -119,7 +139,7 @@ def main() -> None:
         f"# {os.cpu_count()} CPUs, torch {torch.__version__}, {torch.get_num_threads()} "
         f"threads, load average {os.getloadavg()[0]:.2f} at start; input {a.size}×{a.size}"
     )
-    print("# GMACs / params counted with forward hooks; FLOPs = 2 × MACs; CPU latency batch 1")
+    print("# FLOPs counted with forward hooks, = 2 × MACs; CPU ms: batch 1, min of --runs")
     x_meta = torch.empty(1, 3, a.size, a.size, device="meta")
     x = torch.randn(1, 3, a.size, a.size)
     hdr = (
@@ -157,14 +177,22 @@ def main() -> None:
                 flush=True,
             )
     print()
-    print("# decoder alone: gsconv against conv (same input map)")
+    print(
+        "# decoder alone, gsconv against conv (same input map; CPU: min and median of "
+        f"{a.decoder_runs} interleaved runs each, the two decoders alternating)"
+    )
+    timed_dec = {}
     for bb in BACKBONES:
-        (mc, pc, tc), (mg, pg, tg) = dec_rows[(bb, "conv")], dec_rows[(bb, "gsconv")]
-        t = f", CPU {tc:.1f} → {tg:.1f} ms" if tc == tc and tg == tg else ""
+        (mc, pc, _), (mg, pg, _) = dec_rows[(bb, "conv")], dec_rows[(bb, "gsconv")]
+        c = GRCenterNet(ModelConfig(bb, "none", "conv")).backbone.out_channels
+        if c not in timed_dec:
+            timed_dec[c] = decoder_times(c, a.size // 32, a.decoder_runs)
+        (c_min, c_med), (g_min, g_med) = timed_dec[c]
         print(
             f"{bb:13s} FLOPs {2 * mc / 1e9:.3f} → {2 * mg / 1e9:.3f} G ({100 * (1 - mg / mc):.0f}"
             f" % less), params {pc / 1e6:.3f} → {pg / 1e6:.3f} M "
-            f"({100 * (1 - pg / pc):.0f} % less){t}"
+            f"({100 * (1 - pg / pc):.0f} % less), CPU {c_min:.1f} → {g_min:.1f} ms min, "
+            f"{c_med:.1f} → {g_med:.1f} ms median ({c} input channels)"
         )
     if torch.cuda.is_available():
         fp32, amp = gpu_fps(ModelConfig("resnet50", "eca-cbam", "gsconv", "theta"), a.size)
