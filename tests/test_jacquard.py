@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from graspdata.converters import jacquard
 from graspdata.converters.base import ReadOptions, WriteOptions
+from graspdata.converters.numbers import plain_decimals
 from graspdata.dataset import Dataset, Sample
 from graspdata.errors import DataError
 from graspdata.schema import GraspSet
@@ -287,7 +288,7 @@ def test_property_write_read_same_values(tmp_path_factory, g):
 
 
 def test_number_format():
-    got = jacquard.format_numbers(
+    got = plain_decimals(
         np.array([177.0, -0.0, 1e-11, -1e-11, 0.12345678905, 12345678.5, 1e20, -2.5])
     )
     # 1e-11 rounds to 0 at 10 places; 0.12345678905 → ...7890 or ...7891 (binary), not 11 digits.

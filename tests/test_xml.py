@@ -24,6 +24,7 @@ from graspdata import converters
 from graspdata.cli import main
 from graspdata.converters import labelimg2, rolabelimg, voc_xml
 from graspdata.converters.base import ReadOptions, WriteOptions
+from graspdata.converters.numbers import plain_decimals
 from graspdata.dataset import Dataset, Sample
 from graspdata.errors import DataError, Skip
 from graspdata.schema import GraspSet
@@ -540,7 +541,8 @@ def test_rolabelimg_layout(tmp_path):
 
 
 def test_numbers_plain_decimal(tmp_path):
-    assert [voc_xml.fmt_float(v) for v in (157.0, 1e-7, -1e-7, 1e20, 2.5e-5, 1 / 3, -2.0)] == [
+    values = (157.0, 1e-7, -1e-7, 1e20, 2.5e-5, 1 / 3, -2.0)
+    assert plain_decimals(values, 6, point=True).tolist() == [
         "157.0",
         "0.0",
         "0.0",

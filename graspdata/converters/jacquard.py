@@ -23,6 +23,7 @@ from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
 from ..schema import GraspSet, corners_from_params
 from .base import ReadOptions, WriteOptions, WriteReport, place_file, read_text, walk_files
 from .imageinfo import PNG_SIGNATURE, image_size
+from .numbers import plain_decimals
 
 NAME = "jacquard"
 SUFFIX = "_grasps.txt"
@@ -143,15 +144,6 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
 
 
 # -- writing ------------------------------------------------------------------------------------
-def format_numbers(values: np.ndarray) -> np.ndarray:
-    """Plain decimals rounded to 10 places, trailing zeros trimmed, no exponent, no ``-0``
-    (the dataset's own values have ≤ 6; 10 keeps chains through other formats within 1e-6 px)."""
-    v = np.round(np.asarray(values, dtype=np.float64), 10)
-    v = np.where(v == 0, 0.0, v)  # -0.0 → 0.0
-    s = np.char.rstrip(np.char.rstrip(np.char.mod("%.10f", v), "0"), ".")
-    return np.where(s == "-0", "0", s)
-
-
 def _out_base(sample: Sample) -> str:
     sub = sample.meta.get("jacquard_dir") if "/" not in sample.id else None
     return f"{sub}/{sample.id}" if sub else sample.id
@@ -226,7 +218,9 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
                 "(centre = corner mean, w = |p1-p0|, h = |p2-p1|)"
             )
         deg = angles.convert(phi, "image", "jacquard")
-        table = format_numbers(np.stack([g.x, g.y, deg, g.w, g.h], axis=1)).tolist()
+        # 10 places: the dataset itself has at most 6; more keeps chains through other
+        # formats within 1e-6 px.
+        table = plain_decimals(np.stack([g.x, g.y, deg, g.w, g.h], axis=1), 10).tolist()
         text = "".join(";".join(row) + "\r\n" for row in table)
         base = _out_base(s)
         dst = safe_join(out, f"{base}{SUFFIX}")

@@ -28,6 +28,7 @@ from ..outputs import atomic_write_bytes, safe_join
 from ..schema import GraspSet, wrap_pi
 from .base import ReadOptions, WriteOptions, WriteReport, place_file, walk_files
 from .imageinfo import read_header
+from .numbers import plain_decimals
 
 DIALECTS = ("labelimg2", "rolabelimg")
 TWO_PI = 2.0 * np.pi
@@ -490,15 +491,6 @@ def _esc(text: str) -> str:
     return text.translate(_ESCAPE)
 
 
-def fmt_float(v: float, decimals: int = 6) -> str:
-    """Plain decimal, ``decimals`` places at most (robndbox values: :data:`DECIMALS`), trailing
-    zeros trimmed, always a decimal point."""
-    s = f"{v:.{decimals}f}".rstrip("0")
-    if s[-1] == ".":
-        s += "0"
-    return "0.0" if s == "-0.0" else s
-
-
 def _tpl(text: str, indent: str) -> str:
     return text.replace("|", indent)
 
@@ -778,7 +770,7 @@ def _render(
             depth=int(depth or 3),
         )
     ]
-    cx, cy, w, h, a = params
+    numbers = plain_decimals(np.stack(params, axis=1), DECIMALS, point=True).tolist()
     for i in range(len(g)):
         name = _name_text(g.name[i])
         name = _clean(name, notes) if name else "grasp"
@@ -802,15 +794,7 @@ def _render(
                     difficult=int(difficult[i]),
                 )
             )
-            parts.append(
-                ro_t.format(
-                    fmt_float(cx[i], DECIMALS),
-                    fmt_float(cy[i], DECIMALS),
-                    fmt_float(w[i], DECIMALS),
-                    fmt_float(h[i], DECIMALS),
-                    fmt_float(a[i], DECIMALS),
-                )
-            )
+            parts.append(ro_t.format(*numbers[i]))
         parts.append(end_t)
     parts.append("</annotation>\n")
     return "".join(parts)
