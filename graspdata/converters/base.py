@@ -98,6 +98,21 @@ def read_text(path: Path) -> str:
     return text
 
 
+def head_lines(path: Path, size: int = 4096, limit: int = 8) -> list[str] | None:
+    """The first ``limit`` non-blank lines (stripped) in the first ``size`` bytes, for
+    ``sniff``: BOM dropped, undecodable bytes replaced, a last line the read may have cut left
+    out. None when the file cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(size)
+    except OSError:
+        return None
+    lines = head.decode("utf-8-sig", errors="replace").splitlines()
+    if len(head) == size and len(lines) > 1:
+        lines = lines[:-1]
+    return [t for t in (ln.strip() for ln in lines) if t][:limit]
+
+
 def place_file(src: Path, dst: Path, mode: str) -> bool:
     """Copy or symlink ``src`` to ``dst`` (mode "copy" / "link"); "none" does nothing.
     Returns whether a file was placed."""

@@ -30,7 +30,15 @@ from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from ..outputs import safe_join
 from ..schema import GraspSet
-from .base import ReadOptions, WriteOptions, WriteReport, place_file, read_text, walk_files
+from .base import (
+    ReadOptions,
+    WriteOptions,
+    WriteReport,
+    head_lines,
+    place_file,
+    read_text,
+    walk_files,
+)
 from .imageinfo import read_header
 
 NAME = "cornell"
@@ -95,15 +103,7 @@ def find(root: Path) -> list[Path]:
 
 def sniff(path: Path) -> bool:
     """True when the first non-blank lines (up to 8) are each two numbers (or NaN)."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(4096)
-    except OSError:
-        return False
-    lines = head.decode("utf-8-sig", errors="replace").splitlines()
-    if len(head) == 4096:
-        lines = lines[:-1]  # possibly cut short
-    lines = [s for s in (ln.strip() for ln in lines) if s][:8]
+    lines = head_lines(path)
     return bool(lines) and all(_PAIR.fullmatch(s) for s in lines)
 
 

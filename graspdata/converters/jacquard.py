@@ -21,7 +21,15 @@ from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip
 from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
 from ..schema import GraspSet, corners_from_params
-from .base import ReadOptions, WriteOptions, WriteReport, place_file, read_text, walk_files
+from .base import (
+    ReadOptions,
+    WriteOptions,
+    WriteReport,
+    head_lines,
+    place_file,
+    read_text,
+    walk_files,
+)
 from .imageinfo import PNG_SIGNATURE, image_size
 from .numbers import plain_decimals
 
@@ -41,21 +49,11 @@ def find(root: Path) -> list[Path]:
 
 def sniff(path: Path) -> bool:
     """The first non-blank lines each hold five ``;``-separated numbers."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(4096)
-    except OSError:
-        return False
-    if head.startswith(b"\xef\xbb\xbf"):
-        head = head[3:]
-    lines = [ln for ln in head.decode("utf-8", "replace").split("\n") if ln.strip()]
-    if len(head) == 4096 and len(lines) > 1:
-        lines = lines[:-1]  # the last one may be cut by the read size
-    lines = lines[:_SNIFF_LINES]
+    lines = head_lines(path, limit=_SNIFF_LINES)
     if not lines:
         return False
     for ln in lines:
-        parts = ln.strip().split(";")
+        parts = ln.split(";")
         if len(parts) != 5:
             return False
         try:
