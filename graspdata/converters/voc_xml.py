@@ -328,31 +328,10 @@ def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
         ro = kids.get("robndbox")
         try:
             if ro is not None:
-                v = {c.tag: c.text for c in ro}
-                try:
-                    row = (
-                        float(v["cx"]),
-                        float(v["cy"]),
-                        float(v["w"]),
-                        float(v["h"]),
-                        float(v["angle"]),
-                    )
-                except (KeyError, TypeError, ValueError):
-                    row = _slow_row(ro, _RO_KEYS, "robndbox", obj.sourceline)
+                row = _box_row(ro, _RO_KEYS, "robndbox", obj.sourceline)
                 box = False
             elif "bndbox" in kids:
-                bb = kids["bndbox"]
-                v = {c.tag: c.text for c in bb}
-                try:
-                    row = (
-                        float(v["xmin"]),
-                        float(v["ymin"]),
-                        float(v["xmax"]),
-                        float(v["ymax"]),
-                        0.0,
-                    )
-                except (KeyError, TypeError, ValueError):
-                    row = (*_slow_row(bb, _BB_KEYS, "bndbox", obj.sourceline), 0.0)
+                row = (*_box_row(kids["bndbox"], _BB_KEYS, "bndbox", obj.sourceline), 0.0)
                 if not keep_bb:
                     skips.append(
                         Skip(
@@ -377,6 +356,16 @@ def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
         truncated.append(t is not None and t.text != "0" and _flag(t))
     dialect = "rolabelimg" if has_type and not has_extra else "labelimg2"
     return rows, is_bb, lines, names, difficult, truncated, dialect
+
+
+def _box_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[float, ...]:
+    """The box's values in ``keys`` order; a clean box takes the fast path, anything else
+    :func:`_slow_row`, which says what is wrong."""
+    v = {c.tag: c.text for c in box}
+    try:
+        return tuple(float(v[k]) for k in keys)
+    except (KeyError, TypeError, ValueError):
+        return _slow_row(box, keys, tag, line)
 
 
 def _slow_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[float, ...]:
