@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,3 +43,30 @@ class Skip:
     def __str__(self) -> str:
         where = self.file if self.line is None else f"{self.file}:{self.line}"
         return f"{where}: {self.reason}"
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived; like KeyboardInterrupt, not caught by ``except Exception``,
+    so every ``finally`` and staging clean-up still runs. Exit code 128 + ``signum``."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(signum)
+
+
+#: OSError numbers that mean "this path cannot be used as given" (exit 2), not "the run failed".
+_USAGE_ERRNOS = frozenset(
+    getattr(errno, n)
+    for n in ("EACCES", "EPERM", "EROFS", "ENAMETOOLONG", "ENOTDIR", "EISDIR", "ELOOP", "EEXIST")
+    if hasattr(errno, n)
+)
+
+
+def from_os_error(e: OSError) -> GraspdataError:
+    """The graspdata error for an OSError: one line naming the file; UsageError for a path
+    that cannot be used (permissions, read-only, too long, under a file, ...), DataError for a
+    run that failed (disk full, file too large, I/O error)."""
+    names = [str(n) for n in (e.filename, e.filename2) if n is not None]
+    what = e.strerror or type(e).__name__
+    msg = f"{' -> '.join(names)}: {what}" if names else what
+    return UsageError(msg) if e.errno in _USAGE_ERRNOS else DataError(msg)

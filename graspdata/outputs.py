@@ -5,11 +5,17 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import signal
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path, PurePosixPath
 
 from .errors import DataError, UsageError
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None
 
 
 def _umask() -> int:
@@ -41,12 +47,19 @@ def atomic_write_text(path: Path, text: str, newline: str = "\n") -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def safe_join(root: Path, relative: str | os.PathLike) -> Path:
-    """``root / relative``, refusing absolute paths and any ``..`` that would leave ``root``."""
+def output_key(relative: str | os.PathLike) -> str:
+    """The relative path ``relative`` names once written (``\\`` as ``/``, ``a//b`` and
+    ``./a`` collapsed); DataError for an absolute path or any ``..`` that would leave the
+    output folder. Two names with one key are one file."""
     rel = PurePosixPath(str(relative).replace("\\", "/"))
     if rel.is_absolute() or any(part == ".." for part in rel.parts) or str(rel) in ("", "."):
         raise DataError(f"output path {str(relative)!r} would leave the output folder")
-    return Path(root, *rel.parts)
+    return str(rel)
+
+
+def safe_join(root: Path, relative: str | os.PathLike) -> Path:
+    """``root / relative``, refusing absolute paths and any ``..`` that would leave ``root``."""
+    return Path(root, *PurePosixPath(output_key(relative)).parts)
 
 
 def check_src_dst(src: Path, dst: Path) -> None:
@@ -59,30 +72,88 @@ def check_src_dst(src: Path, dst: Path) -> None:
 
 
 @contextlib.contextmanager
+def _signals_blocked() -> Iterator[None]:
+    """SIGINT / SIGTERM wait until the block ends (a clean-up is not cut short)."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _check_output_path(dst: Path) -> None:
+    """Refuse, before anything is read or written, an output path that cannot work."""
+    if "\0" in str(dst):
+        raise UsageError(f"output {str(dst)!r} contains a NUL character")
+    if dst.is_symlink() and not dst.exists():
+        raise UsageError(f"output {dst} is a dangling symbolic link")
+    if dst.exists() and not dst.is_dir():
+        raise UsageError(f"output {dst} exists and is not a folder")
+
+
+@contextlib.contextmanager
+def output_lock(dst: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``dst`` (``flock`` on ``.<name>.lock`` beside it) for the
+    block, so that two runs never write one output; the second gets a DataError at once.
+    The lock file is removed when the block ends."""
+    if fcntl is None:  # Windows: no lock
+        yield
+        return
+    lock = dst.parent / f".{dst.name}.lock"
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise DataError(f"another graspdata run is writing {dst} (lock {lock})") from None
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(lock))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)  # the holder removed the file between our open and flock: take a new one
+    try:
+        yield
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(lock)
+        os.close(fd)
+
+
+@contextlib.contextmanager
 def staged_dir(dst: Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield an empty staging folder beside ``dst``; on success it becomes ``dst``.
 
-    On any error the staging folder is removed and ``dst`` is left as it was. An existing
-    non-empty ``dst`` needs ``overwrite``; it is then replaced whole.
+    On any error, SIGINT or SIGTERM the staging folder is removed and ``dst`` is left as it
+    was. An existing non-empty ``dst`` needs ``overwrite``; it is then replaced whole. The run
+    holds :func:`output_lock` on ``dst`` throughout.
     """
     dst = Path(dst)
-    if dst.exists() and not dst.is_dir():
-        raise UsageError(f"output {dst} exists and is not a folder")
-    if dst.is_dir() and any(dst.iterdir()) and not overwrite:
-        raise UsageError(f"output folder {dst} is not empty (use --overwrite to replace it)")
+    _check_output_path(dst)
     dst.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(dir=dst.parent, prefix=f".{dst.name}.partial-"))
-    os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes it private; the output should not be
-    try:
-        yield stage
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    old = None
-    if dst.exists():
-        old = Path(tempfile.mkdtemp(dir=dst.parent, prefix=f".{dst.name}.old-"))
-        os.rmdir(old)
-        os.replace(dst, old)
-    os.replace(stage, dst)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    with output_lock(dst):
+        if dst.is_dir() and any(dst.iterdir()) and not overwrite:
+            raise UsageError(f"output folder {dst} is not empty (use --overwrite to replace it)")
+        stage = Path(tempfile.mkdtemp(dir=dst.parent, prefix=f".{dst.name}.partial-"))
+        os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes it private; the output should not be
+        try:
+            yield stage
+        except BaseException:
+            with _signals_blocked():
+                shutil.rmtree(stage, ignore_errors=True)
+            raise
+        with _signals_blocked():
+            old = None
+            if dst.exists():
+                old = Path(tempfile.mkdtemp(dir=dst.parent, prefix=f".{dst.name}.old-"))
+                os.rmdir(old)
+                os.replace(dst, old)
+            os.replace(stage, dst)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)

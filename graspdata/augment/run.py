@@ -14,14 +14,13 @@ import multiprocessing
 import shutil
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import albumentations  # noqa: F401  (loaded once, in the fork server too; not timed per sample)
 import numpy as np
 
-from .. import converters
+from .. import converters, workers
 from ..converters.base import WriteOptions
 from ..dataset import Dataset, Sample
 from ..errors import DataError, UsageError
@@ -237,11 +236,8 @@ def augment_dataset(
         name = Path(dst).resolve().name or "images"
         tasks = [(s, copies, seed, scratch, name) for s in ds.samples]
         if jobs > 1 and len(tasks) > 1:
-            with ProcessPoolExecutor(
-                min(jobs, len(tasks)),
-                mp_context=_mp_context(),
-                initializer=_init_worker,
-                initargs=(pipeline,),
+            with workers.pool(
+                min(jobs, len(tasks)), _init_worker, (pipeline,), mp_context=_mp_context()
             ) as ex:
                 chunk = max(1, min(8, len(tasks) // (8 * jobs)))
                 results = ex.map(_worker_task, tasks, chunksize=chunk)

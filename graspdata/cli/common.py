@@ -2,35 +2,69 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
+import signal
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import click
 
-from ..errors import DataError, GraspdataError, UsageError
+from ..errors import GraspdataError, Interrupted, UsageError, from_os_error
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 
 
 def handle_errors(fn: Callable) -> Callable:
     """Turn graspdata errors into one `error:` line on stderr and the documented exit code:
-    1 for data errors, 2 for usage errors. Other exceptions are bugs and keep their traceback."""
+    1 for data errors, 2 for usage errors; an OSError becomes one of these (see
+    :func:`~graspdata.errors.from_os_error`). SIGINT / SIGTERM end the command through
+    :class:`~graspdata.errors.Interrupted` (staging folders are removed on the way out), exit
+    130 / 143. Other exceptions are bugs and keep their traceback."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except UsageError as e:
-            click.echo(f"error: {e}", err=True)
-            sys.exit(EXIT_USAGE)
-        except (DataError, GraspdataError) as e:
-            click.echo(f"error: {e}", err=True)
-            sys.exit(EXIT_DATA)
+        with _signals_raise():
+            try:
+                return fn(*args, **kwargs)
+            except OSError as e:
+                err = from_os_error(e)
+            except ValueError as e:
+                if "null byte" not in str(e):  # a path with a NUL: os.* raise ValueError
+                    raise
+                err = UsageError("a path contains a NUL character")
+            except GraspdataError as e:
+                err = e
+            except (KeyboardInterrupt, Interrupted) as e:
+                signum = getattr(e, "signum", signal.SIGINT)
+                click.echo(f"error: interrupted ({signal.Signals(signum).name})", err=True)
+                sys.exit(128 + signum)
+        click.echo(f"error: {err}", err=True)
+        sys.exit(EXIT_USAGE if isinstance(err, UsageError) else EXIT_DATA)
 
     return wrapper
+
+
+def _raise_interrupted(signum: int, frame) -> None:
+    raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def _signals_raise() -> Iterator[None]:
+    """While the command runs, SIGINT and SIGTERM raise Interrupted in the main thread (the
+    previous handlers come back afterwards). Elsewhere than the main thread: nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def echo_json(obj: Any) -> None:

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import click
 
+from .. import workers
 from ..errors import UsageError
 from .common import echo_json, handle_errors, jobs_option, json_option
 from .synth import parse_size
@@ -102,7 +102,7 @@ def depth(
             click.echo(f"cornell depth: {i + 1}/{len(jobs_list)}", err=True)
 
     if jobs > 1 and len(jobs_list) > 1:
-        with ProcessPoolExecutor(jobs) as ex:
+        with workers.pool(jobs) as ex:
             for i, r in enumerate(ex.map(_convert, jobs_list)):
                 done.append(r)
                 tick(i)

@@ -5,14 +5,15 @@ from __future__ import annotations
 
 import importlib
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 
+from .. import workers
 from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
-from .base import ReadOptions, WriteOptions, WriteReport
+from ..outputs import output_key
+from .base import ReadOptions, WriteOptions, WriteReport, walk
 
 FORMATS: dict[str, str] = {
     "cornell": "graspdata.converters.cornell",
@@ -78,27 +79,47 @@ def read(
     """Read every annotation file of format ``fmt`` (detected when None) under ``path``.
 
     Sample ids that repeat across folders are made unique by prefixing their folder relative
-    to ``path``. Raises DataError for a file that cannot be read at all.
+    to ``path``. Every file the walk leaves out is a Skip of 0 grasps (see ``base.walk``).
+    Raises DataError for a file that cannot be read at all, UsageError when ``path`` holds no
+    file of ``fmt`` and DataError when its files hold no sample, both saying what ``path``
+    looks like.
     """
     path = Path(path)
     fmt = fmt or detect(path)
     mod = get(fmt)
     opts = opts or ReadOptions()
     files = mod.find(path)
+    if not files:
+        raise UsageError(f"{path}: no {fmt} annotation files; {_looks_like(path)}")
     root = path if path.is_dir() else path.parent
     if jobs > 1 and len(files) > 64:
         n = max(1, len(files) // (jobs * 4))
         chunks = [(fmt, files[i : i + n], root, opts) for i in range(0, len(files), n)]
-        with ProcessPoolExecutor(jobs) as ex:
+        with workers.pool(jobs) as ex:
             results = [r for part in ex.map(_read_chunk, chunks) for r in part]
     else:
         results = _read_chunk((fmt, files, root, opts))
     ds = Dataset(format=fmt, root=root)
+    ds.skips.extend(walk(path)[1])
     for samples, skips in results:
         ds.samples.extend(samples)
         ds.skips.extend(skips)
+    if not ds.samples:
+        raise DataError(
+            f"no samples in {len(files)} {fmt} file(s) ({ds.n_skipped} grasps skipped); "
+            + _looks_like(path),
+            path,
+        )
     _unique_ids(ds, root)
     return ds
+
+
+def _looks_like(path: Path) -> str:
+    """What :func:`detect` sees at ``path``, for an error message."""
+    try:
+        return f"it looks like {detect(path)}"
+    except UsageError as e:
+        return str(e).removeprefix(f"{path}: ")
 
 
 def _unique_ids(ds: Dataset, root: Path) -> None:
@@ -118,5 +139,24 @@ def _unique_ids(ds: Dataset, root: Path) -> None:
 
 
 def write(ds: Dataset, out: Path, fmt: str, opts: WriteOptions | None = None) -> WriteReport:
-    """Write ``ds`` in format ``fmt`` into the folder ``out`` (use ``outputs.staged_dir``)."""
-    return get(fmt).write(ds, Path(out), opts or WriteOptions())
+    """Write ``ds`` in format ``fmt`` into the folder ``out`` (use ``outputs.staged_dir``).
+    DataError, before anything is written, for two samples whose ids name one output path."""
+    opts = opts or WriteOptions()
+    if not (fmt == "cornell" and opts.naming == "cornell"):  # that naming renumbers
+        _distinct_paths(ds)
+    return get(fmt).write(ds, Path(out), opts)
+
+
+def _distinct_paths(ds: Dataset) -> None:
+    seen: dict[str, Sample] = {}
+    for s in ds.samples:
+        try:
+            key = output_key(s.id)
+        except DataError:
+            continue  # the writer refuses or skips such an id itself, with its own message
+        first = seen.setdefault(key, s)
+        if first is not s:
+            raise DataError(
+                f"samples {first.id!r} ({first.annotation}) and {s.id!r} ({s.annotation}) "
+                f"would both be written as {key!r}"
+            )

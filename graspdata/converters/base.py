@@ -67,20 +67,75 @@ def is_backup(path: Path) -> bool:
     return n.endswith("~") or n.startswith(".#") or n.startswith("._") or n.endswith(".swp")
 
 
-def walk_files(root: Path, pattern: str) -> list[Path]:
-    """Files under ``root`` matching ``pattern`` (glob), recursively, sorted, no backups or
-    hidden folders. ``root`` may be a single file, returned if it matches."""
+def _odd_name(name: str) -> bool:
+    """A name with a line break, another control character, or bytes that are not UTF-8
+    (decoded as surrogates): no output could carry it faithfully."""
+    return any(ord(c) < 0x20 or 0xDC80 <= ord(c) <= 0xDCFF for c in name)
+
+
+def walk(root: Path, pattern: str = "*") -> tuple[list[Path], list[Skip]]:
+    """Files under ``root`` matching ``pattern`` (glob), recursively, sorted, through symbolic
+    links to folders; and a Skip (0 grasps) for every file or folder the walk left out:
+    hidden ones, editor backups, odd names (see :func:`_odd_name`), dangling links, folders
+    it cannot list, links back to a folder already walked (loops). ``root`` may be one file:
+    it is returned when it matches, whatever its name (the user named it)."""
     root = Path(root)
-    if root.is_file():
-        return [root] if root.match(pattern) and not is_backup(root) else []
-    out = [
-        p
-        for p in root.rglob(pattern)
-        if p.is_file()
-        and not is_backup(p)
-        and not any(part.startswith(".") for part in p.relative_to(root).parts[:-1])
-    ]
-    return sorted(out)
+    if not root.is_dir():
+        return ([root] if root.is_file() and root.match(pattern) else []), []
+    files: list[Path] = []
+    left: list[Skip] = []
+    seen: set[tuple[int, int]] = set()
+    stack = [root]
+    while stack:
+        folder = stack.pop()
+        try:
+            st = folder.stat()
+            if (st.st_dev, st.st_ino) in seen:
+                why = "folder already walked (a symbolic link loop)"
+                left.append(Skip(str(folder), why, None, 0))
+                continue
+            seen.add((st.st_dev, st.st_ino))
+            entries = list(os.scandir(folder))
+        except OSError as e:
+            left.append(Skip(str(folder), f"folder not read ({e.strerror})", None, 0))
+            continue
+        for entry in entries:
+            p = Path(entry.path)
+            try:
+                is_dir = entry.is_dir()
+                is_file = not is_dir and entry.is_file()
+            except OSError as e:
+                left.append(Skip(str(p), f"not read ({e.strerror})", None, 0))
+                continue
+            kind = "folder" if is_dir else "file"
+            if not (is_dir or is_file):
+                if entry.is_symlink():
+                    left.append(Skip(str(p), "dangling symbolic link", None, 0))
+                continue  # sockets, fifos, devices: never data
+            if entry.name.startswith("."):
+                why = f"hidden {kind}"
+            elif _odd_name(entry.name):
+                why = f"{kind} name has a line break, control character or non-UTF-8 bytes"
+            elif is_file and is_backup(p):
+                why = "editor backup or temporary file"
+            elif is_file and not os.access(p, os.R_OK):
+                why = "file not readable (permission denied)"
+            elif is_dir:
+                stack.append(p)
+                continue
+            elif p.match(pattern):
+                files.append(p)
+                continue
+            else:
+                continue
+            if kind == "folder" or p.match(pattern):
+                left.append(Skip(str(p), f"{why}: left out", None, 0))
+    return sorted(files), sorted(left, key=lambda k: k.file)
+
+
+def walk_files(root: Path, pattern: str) -> list[Path]:
+    """The files of :func:`walk` (what it left out is reported by ``converters.read``)."""
+    return walk(root, pattern)[0]
 
 
 def read_text(path: Path) -> str:

@@ -63,8 +63,11 @@ def sniff(path: Path) -> bool:
 
 
 def find(root: Path) -> list[Path]:
-    """Every ``*.csv`` under ``root`` whose header has this format's columns."""
-    return [p for p in walk_files(Path(root), "*.csv") if sniff(p)]
+    """Every ``*.csv`` under ``root`` whose header has this format's columns; a named file
+    whatever its header (reading it then says what is wrong)."""
+    root = Path(root)
+    files = walk_files(root, "*.csv")
+    return files if root.is_file() else [p for p in files if sniff(p)]
 
 
 # -- reading ------------------------------------------------------------------------------------
@@ -129,8 +132,13 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
     df.columns = [str(c).strip() for c in df.columns]
     missing = [c for c in REQUIRED if c not in df.columns]
     if missing:
-        raise DataError(f"missing column(s): {', '.join(missing)}", path)
+        hint = ""
+        if len(df.columns) == 1 and any(c in df.columns[0] for c in ";\t|"):
+            hint = " (the separator must be a comma)"
+        raise DataError(f"header lacks column(s) {', '.join(missing)}{hint}", path, 1)
     n = len(df)
+    if n == 0:
+        raise DataError("no rows after the header", path, 2)
 
     def col(name: str) -> np.ndarray:
         if name not in df.columns:

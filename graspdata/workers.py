@@ -1,0 +1,78 @@
+"""Worker pools that never outlive their run: every pool of graspdata comes from :func:`pool`.
+
+A worker ignores SIGINT (the parent alone decides what Ctrl-C does), takes the default action
+on SIGTERM, and dies with its parent: on Linux through ``prctl(PR_SET_PDEATHSIG, SIGKILL)``,
+elsewhere through a thread that polls ``os.getppid()``. When the ``with`` block is left by an
+exception (Ctrl-C included), queued tasks are cancelled and the workers are terminated and
+reaped before the exception goes on, so no worker writes after the caller has cleaned up.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+
+_PR_SET_PDEATHSIG = 1
+POLL_S = 0.5
+
+
+def die_with_parent() -> None:
+    """Make this process end when its parent does (see the module docstring)."""
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
+            if os.getppid() != parent:  # the parent died before prctl took effect
+                os._exit(1)
+            return
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="graspdata-parent-watch").start()
+
+
+def init_worker(initializer: Callable | None = None, *initargs) -> None:
+    """Run in each worker first: signals and parent death as described above, then
+    ``initializer(*initargs)``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    die_with_parent()
+    if initializer is not None:
+        initializer(*initargs)
+
+
+@contextlib.contextmanager
+def pool(
+    jobs: int, initializer: Callable | None = None, initargs: tuple = (), mp_context=None
+) -> Iterator[ProcessPoolExecutor]:
+    """A ProcessPoolExecutor of ``jobs`` workers set up by :func:`init_worker`."""
+    ex = ProcessPoolExecutor(
+        jobs,
+        mp_context=mp_context,
+        initializer=init_worker,
+        initargs=(initializer, *initargs),
+    )
+    try:
+        yield ex
+    except BaseException:
+        procs = list((getattr(ex, "_processes", None) or {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.terminate()
+        for p in procs:
+            with contextlib.suppress(Exception):
+                p.join(timeout=5)
+        raise
+    ex.shutdown(wait=True)
