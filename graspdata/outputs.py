@@ -34,9 +34,11 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             f.write(data)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; outputs should not be
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(e, OSError) and e.filename is None:  # write() errors name no file
+            raise OSError(e.errno, e.strerror, str(path)) from e
         raise
 
 
@@ -54,6 +56,8 @@ def output_key(relative: str | os.PathLike) -> str:
     rel = PurePosixPath(str(relative).replace("\\", "/"))
     if rel.is_absolute() or any(part == ".." for part in rel.parts) or str(rel) in ("", "."):
         raise DataError(f"output path {str(relative)!r} would leave the output folder")
+    if "\0" in str(rel):
+        raise DataError(f"output path {str(relative)!r} contains a NUL character")
     return str(rel)
 
 
@@ -93,6 +97,11 @@ def _check_output_path(dst: Path) -> None:
         raise UsageError(f"output {dst} is a dangling symbolic link")
     if dst.exists() and not dst.is_dir():
         raise UsageError(f"output {dst} exists and is not a folder")
+    for up in dst.absolute().parents:
+        if up.exists():
+            if not up.is_dir():
+                raise UsageError(f"output {dst} is under {up}, which is a file")
+            break
 
 
 @contextlib.contextmanager

@@ -66,16 +66,10 @@ def _is_number(v) -> bool:
 
 def read_json(path: Path, default_jaw: float | None = None) -> Predictions:
     """Read and check a predictions JSON file (see the module docstring)."""
-    from .converters.base import read_text
+    from .converters.base import read_json as load
 
     path = Path(path)
-    text = read_text(path)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise DataError(
-            f"malformed JSON: {e.msg} (line {e.lineno}, column {e.colno})", path, e.lineno
-        ) from None
+    doc = load(path)
     if not isinstance(doc, dict):
         raise DataError(
             'expected a JSON object {"predictions": [...]}, found ' + type(doc).__name__, path

@@ -216,7 +216,7 @@ def test_json_refusal_and_bad_files(tmp_path):
         load_pipeline(bad)
     broken = tmp_path / "broken.json"
     broken.write_text('{"transform": \n {')
-    with pytest.raises(UsageError, match=r"broken\.json:2: not valid JSON"):
+    with pytest.raises(UsageError, match=r"broken\.json:2: malformed JSON"):
         load_pipeline(broken)
     with pytest.raises(UsageError, match="no 'transform' key"):
         from_dict({"hello": 1}, "x.json")

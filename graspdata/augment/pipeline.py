@@ -15,7 +15,8 @@ from typing import Any, Protocol
 
 import cv2
 
-from ..errors import UsageError
+from ..errors import DataError, UsageError
+from ..limits import check_image_size
 from .checks import check_transforms
 
 
@@ -61,6 +62,8 @@ class DefaultPipeline:
     def __post_init__(self) -> None:
         if self.crop is not None and (min(self.crop) < 1):
             raise UsageError(f"crop: size {self.crop} must be positive")
+        if self.crop is not None:
+            check_image_size("crop", self.crop)
         if not 0 <= self.rotate <= 180:
             raise UsageError(f"rotate: {self.rotate} must be in [0, 180] degrees")
         if not 0 <= self.translate < 1:
@@ -177,13 +180,13 @@ def from_dict(data: dict, source: str = "pipeline") -> FixedPipeline:
 
 def load_pipeline(path: Path) -> FixedPipeline:
     """Read a JSON pipeline file (``A.to_dict`` / ``A.save(..., data_format="json")``)."""
+    from ..converters.base import read_json
+
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = read_json(path)
     except OSError as e:
         raise UsageError(f"{path}: cannot read pipeline file ({e.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise UsageError(f"{path}:{e.lineno}: not valid JSON ({e.msg})") from None
+    except DataError as e:  # the pipeline is an option: its errors are usage errors
+        raise UsageError(str(e)) from None
     return from_dict(data, str(path))

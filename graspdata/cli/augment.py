@@ -9,6 +9,7 @@ import click
 
 from .. import converters
 from ..errors import UsageError
+from ..limits import MAX_IMAGE_SIDE
 from ..outputs import check_src_dst
 from .common import echo_json, handle_errors, jobs_option, json_option
 
@@ -68,8 +69,8 @@ def _crop(value: str | None) -> tuple[int, int] | None:
 )
 @click.option(
     "--crop",
-    help="Default pipeline: centre crop WIDTHxHEIGHT or SIDE "
-    "[default: the centred square of the shorter side].",
+    help="Default pipeline: centre crop WIDTHxHEIGHT or SIDE, each side at most "
+    f"{MAX_IMAGE_SIDE} [default: the centred square of the shorter side].",
 )
 @click.option(
     "--rotate",

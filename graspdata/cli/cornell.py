@@ -8,6 +8,7 @@ import click
 
 from .. import workers
 from ..errors import UsageError
+from ..limits import MAX_IMAGE_SIDE
 from .common import echo_json, handle_errors, jobs_option, json_option
 from .synth import parse_size
 
@@ -48,7 +49,8 @@ def _convert(args: tuple[Path, Path, tuple[int, int], str, float]) -> str:
     "--size",
     default="640x480",
     show_default=True,
-    help="Image size WIDTHxHEIGHT: a point's pixel is (index // WIDTH, index % WIDTH).",
+    help="Image size WIDTHxHEIGHT: a point's pixel is (index // WIDTH, index % WIDTH); "
+    f"each side at most {MAX_IMAGE_SIDE}.",
 )
 @click.option(
     "--units",

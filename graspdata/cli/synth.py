@@ -12,19 +12,20 @@ import click
 from .. import converters
 from ..converters.base import WriteOptions
 from ..errors import UsageError
+from ..limits import MAX_IMAGE_SIDE, check_image_size
 from ..outputs import safe_join, staged_dir
 from .common import echo_json, handle_errors, json_option
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    """'640x480' → (640, 480)."""
+    """'640x480' → (640, 480); each side at most ``limits.MAX_IMAGE_SIDE``."""
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise UsageError(f"size must be WIDTHxHEIGHT (e.g. 640x480), not {text!r}") from None
     if w <= 0 or h <= 0:
         raise UsageError(f"size must be positive, not {text!r}")
-    return w, h
+    return check_image_size("size", (w, h))
 
 
 def _parse_range(text: str) -> tuple[int, int]:
@@ -72,7 +73,12 @@ def _place_extras(ds, stage: Path, fmt: str) -> str:
     show_default=True,
     help="Random seed: the same seed gives byte-identical output.",
 )
-@click.option("--size", default="640x480", show_default=True, help="Image size WIDTHxHEIGHT.")
+@click.option(
+    "--size",
+    default="640x480",
+    show_default=True,
+    help=f"Image size WIDTHxHEIGHT (each side at most {MAX_IMAGE_SIDE}).",
+)
 @click.option(
     "--format",
     "fmt",

@@ -13,6 +13,7 @@ import click
 
 from .. import converters
 from ..errors import DataError, UsageError
+from ..limits import MAX_INPUT_SIZE
 from ..train import choices
 from .common import echo_json, handle_errors, json_option
 
@@ -75,7 +76,8 @@ def _read(path: Path, fmt: str | None, what: str):
 @click.option(
     "--input-size",
     type=int,
-    help="Network input side (multiple of 32); images are letterboxed to it.",
+    help=f"Network input side (multiple of 32, at most {MAX_INPUT_SIZE}); images are "
+    "letterboxed to it.",
 )
 @click.option("--batch", "batch_size", type=click.IntRange(1), help="Global batch size.")
 @click.option("--epochs", type=click.IntRange(1), help="Epochs.")

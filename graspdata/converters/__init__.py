@@ -105,9 +105,10 @@ def read(
         ds.samples.extend(samples)
         ds.skips.extend(skips)
     if not ds.samples:
+        looks = _looks_like(path)
         raise DataError(
-            f"no samples in {len(files)} {fmt} file(s) ({ds.n_skipped} grasps skipped); "
-            + _looks_like(path),
+            f"no samples in {len(files)} {fmt} file(s) ({len(ds.skips)} records left out)"
+            + ("" if looks == f"it looks like {fmt}" else f"; {looks}"),
             path,
         )
     _unique_ids(ds, root)

@@ -153,6 +153,25 @@ def read_text(path: Path) -> str:
     return text
 
 
+def read_json(path: Path) -> object:
+    """A JSON document (UTF-8, see :func:`read_text`); a DataError naming the file, never a
+    traceback, for malformed JSON, nesting deeper than the parser's stack or an integer of
+    more digits than Python converts."""
+    import json
+
+    text = read_text(path)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise DataError(
+            f"malformed JSON: {e.msg} (line {e.lineno}, column {e.colno})", path, e.lineno
+        ) from None
+    except RecursionError:
+        raise DataError("JSON nested too deeply", path) from None
+    except ValueError as e:  # an integer beyond sys.get_int_max_str_digits()
+        raise DataError(f"JSON value not readable ({e})", path) from None
+
+
 def head_lines(path: Path, size: int = 4096, limit: int = 8) -> list[str] | None:
     """The first ``limit`` non-blank lines (stripped) in the first ``size`` bytes, for
     ``sniff``: BOM dropped, undecodable bytes replaced, a last line the read may have cut left
@@ -177,10 +196,15 @@ def place_file(src: Path, dst: Path, mode: str) -> bool:
     if not src.is_file():
         raise DataError("image file not found", src)
     dst.parent.mkdir(parents=True, exist_ok=True)
-    if mode == "link":
-        os.symlink(src.resolve(), dst)
-    elif mode == "copy":
-        shutil.copyfile(src, dst)
-    else:
+    if mode not in ("link", "copy"):
         raise ValueError(f"unknown image mode {mode!r}")
+    try:
+        if mode == "link":
+            os.symlink(src.resolve(), dst)
+        else:
+            shutil.copyfile(src, dst)
+    except OSError as e:
+        if e.filename is not None:
+            raise
+        raise OSError(e.errno, e.strerror, str(dst)) from e  # write() errors name no file
     return True

@@ -137,8 +137,6 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
             hint = " (the separator must be a comma)"
         raise DataError(f"header lacks column(s) {', '.join(missing)}{hint}", path, 1)
     n = len(df)
-    if n == 0:
-        raise DataError("no rows after the header", path, 2)
 
     def col(name: str) -> np.ndarray:
         if name not in df.columns:

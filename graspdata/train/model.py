@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from ..errors import DataError
+from ..limits import MAX_INPUT_SIZE
 from .attention import ATTENTIONS, build_attention
 from .backbones import BACKBONES, build_backbone
 from .decoder import DECODERS, Decoder
@@ -76,6 +77,8 @@ class GRCenterNet(nn.Module):
 def check_input_size(size: int) -> None:
     if size % 32 or size < 32:
         raise ValueError(f"input size must be a positive multiple of 32 (stride 32), got {size}")
+    if size > MAX_INPUT_SIZE:
+        raise ValueError(f"input size {size} is too large; at most {MAX_INPUT_SIZE}")
 
 
 def load_model_state(model: GRCenterNet, state: dict, source: str) -> None:

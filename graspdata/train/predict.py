@@ -14,7 +14,7 @@ from ..outputs import atomic_write_bytes
 from ..schema import GraspSet
 from .data import Letterbox, read_image, to_tensor
 from .decode import decode
-from .model import STRIDE, GRCenterNet, ModelConfig, load_model_state
+from .model import STRIDE, GRCenterNet, ModelConfig, check_input_size, load_model_state
 
 CKPT_FORMAT = "graspdata-grcenternet/1"
 
@@ -39,16 +39,32 @@ def load_checkpoint(path: Path) -> dict:
             "backbone state dict goes to `train --backbone-weights`)",
             path,
         )
+    _check_fields(ckpt, path)
     return ckpt
+
+
+def _check_fields(ckpt: dict, path: Path) -> None:
+    """The fields prediction uses, with their types: a crafted or damaged file is a DataError."""
+    for key, kind in (("model_config", dict), ("state_dict", dict), ("input_size", int)):
+        v = ckpt.get(key)
+        if not isinstance(v, kind) or isinstance(v, bool):
+            raise DataError(f"checkpoint field {key!r} is missing or not a {kind.__name__}", path)
+    try:
+        check_input_size(ckpt["input_size"])
+    except ValueError as e:
+        raise DataError(f"checkpoint {e}", path) from None
+    bad = [k for k, v in ckpt["state_dict"].items() if not isinstance(v, torch.Tensor)]
+    if bad:
+        raise DataError(f"checkpoint weight {str(bad[0])!r} is not a tensor", path)
 
 
 def model_from_checkpoint(ckpt: dict, source: str | Path, device: str = "cpu") -> GRCenterNet:
     """Build the architecture the checkpoint names and load its weights into it."""
     try:
         config = ModelConfig.from_dict(ckpt["model_config"])
-    except (KeyError, TypeError, ValueError) as e:
+        model = GRCenterNet(config)
+    except (KeyError, TypeError, ValueError, UsageError) as e:
         raise DataError(f"checkpoint has no valid model config ({e})", source) from e
-    model = GRCenterNet(config)
     load_model_state(model, ckpt["state_dict"], str(source))
     return model.to(device).eval()
 
