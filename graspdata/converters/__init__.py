@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
@@ -130,7 +131,8 @@ def _unique_ids(ds: Dataset, root: Path) -> None:
     renamed = []
     for s in ds.samples:
         if counts[s.id] > 1 and s.annotation is not None:
-            rel = Path(s.annotation).resolve().parent.relative_to(root.resolve())
+            # abspath, not resolve: a file reached through a linked folder stays under root
+            rel = Path(os.path.abspath(s.annotation)).parent.relative_to(os.path.abspath(root))
             s = replace(s, id=f"{rel.as_posix()}/{s.id}")
         renamed.append(s)
     ds.samples = renamed
