@@ -1,10 +1,11 @@
 """Worker pools that never outlive their run: every pool of graspdata comes from :func:`pool`.
 
 A worker ignores SIGINT (the parent alone decides what Ctrl-C does), takes the default action
-on SIGTERM, and dies with its parent: on Linux through ``prctl(PR_SET_PDEATHSIG, SIGKILL)``,
-elsewhere through a thread that polls ``os.getppid()``. When the ``with`` block is left by an
-exception (Ctrl-C included), queued tasks are cancelled and the workers are terminated and
-reaped before the exception goes on, so no worker writes after the caller has cleaned up.
+on SIGTERM, and dies with its parent: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux, and a
+thread that waits on the parent's multiprocessing sentinel (or polls ``os.getppid()``). When
+the ``with`` block is left by an exception (Ctrl-C included), queued tasks are cancelled and
+the workers are terminated and reaped before the exception goes on, so no worker writes
+after the caller has cleaned up.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import multiprocessing
+import multiprocessing.connection
 import os
 import signal
 import sys
@@ -25,21 +28,37 @@ POLL_S = 0.5
 
 
 def die_with_parent() -> None:
-    """Make this process end when its parent does (see the module docstring)."""
+    """Make this worker end when the process that made it does (see the module docstring).
+
+    Two watches, as a worker has two parents: the process it forked from (``prctl``; under
+    the fork server that is the fork server) and the process that asked for it
+    (``multiprocessing.parent_process()``, whose sentinel closes when it dies). The second is
+    needed because the fork server outlives the run while any worker holds its keep-alive pipe.
+    """
     parent = os.getppid()
+    watched = False
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-        if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
-            if os.getppid() != parent:  # the parent died before prctl took effect
-                os._exit(1)
-            return
+        watched = libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+        if watched and os.getppid() != parent:  # the parent died before prctl took effect
+            os._exit(1)
+    creator = multiprocessing.parent_process()
+    if creator is not None and creator.sentinel is not None:
+        sentinel = creator.sentinel
 
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(POLL_S)
-        os._exit(1)
+        def wait_creator() -> None:
+            multiprocessing.connection.wait([sentinel])
+            os._exit(1)
 
-    threading.Thread(target=watch, daemon=True, name="graspdata-parent-watch").start()
+        threading.Thread(target=wait_creator, daemon=True, name="graspdata-creator").start()
+    elif not watched:
+
+        def poll_parent() -> None:
+            while os.getppid() == parent:
+                time.sleep(POLL_S)
+            os._exit(1)
+
+        threading.Thread(target=poll_parent, daemon=True, name="graspdata-parent").start()
 
 
 def init_worker(initializer: Callable | None = None, *initargs) -> None:
