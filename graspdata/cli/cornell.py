@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import click
 
+from .. import workers
 from ..errors import UsageError
+from ..limits import MAX_IMAGE_SIDE
 from .common import echo_json, handle_errors, jobs_option, json_option
 from .synth import parse_size
 
@@ -48,7 +49,8 @@ def _convert(args: tuple[Path, Path, tuple[int, int], str, float]) -> str:
     "--size",
     default="640x480",
     show_default=True,
-    help="Image size WIDTHxHEIGHT: a point's pixel is (index // WIDTH, index % WIDTH).",
+    help="Image size WIDTHxHEIGHT: a point's pixel is (index // WIDTH, index % WIDTH); "
+    f"each side at most {MAX_IMAGE_SIDE}.",
 )
 @click.option(
     "--units",
@@ -102,7 +104,7 @@ def depth(
             click.echo(f"cornell depth: {i + 1}/{len(jobs_list)}", err=True)
 
     if jobs > 1 and len(jobs_list) > 1:
-        with ProcessPoolExecutor(jobs) as ex:
+        with workers.pool(jobs) as ex:
             for i, r in enumerate(ex.map(_convert, jobs_list)):
                 done.append(r)
                 tick(i)
