@@ -230,11 +230,16 @@ def test_crlf_trailing_spaces_and_bom(tmp_path):
         np.testing.assert_array_equal(s.grasps.corners, lf.grasps.corners)
 
 
-@pytest.mark.parametrize("content", [b"", b"\n\n  \r\n"])
-def test_empty_file_is_a_data_error(tmp_path, content):
+def test_empty_file_is_a_data_error(tmp_path):
     with pytest.raises(DataError) as e:
-        read_one(tmp_path, content)
+        read_one(tmp_path, b"\n\n  \r\n")
     assert "pcd0100cpos.txt" in str(e.value) and "empty" in str(e.value)
+
+
+def test_zero_byte_file_is_a_sample_without_grasps(tmp_path):
+    # what the writer writes for an image with nothing labelled (and the release's 0-byte cneg)
+    s, skips = read_one(tmp_path, b"")
+    assert s.id == "pcd0100" and len(s.grasps) == 0 and skips == []
 
 
 def test_undecodable_file(tmp_path):

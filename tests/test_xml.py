@@ -4,11 +4,12 @@ reader accepts, round trips, and hostile or broken input."""
 from __future__ import annotations
 
 import ast
+import base64
 import math
 import os
 import re
 import tempfile
-import time
+import threading
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -198,6 +199,16 @@ CORPUS_COUNTS = {
     "labelimg2/R-CenterNet/imgs/024.xml": (26, 0),
     "labelimg2/R-CenterNet/imgs/027.xml": (21, 0),
     "rolabelimg/matlab-example/exampleXml.xml": (7, 0),
+    # the Pascal VOC layout (images in ../JPEGImages); 1_130_60_0_10056 has no <object> at all
+    "rolabelimg/HIT-UAV-voc/Annotations/0_100_30_0_03280.xml": (9, 0),
+    "rolabelimg/HIT-UAV-voc/Annotations/0_130_80_0_09831.xml": (13, 0),
+    "rolabelimg/HIT-UAV-voc/Annotations/0_70_40_0_06739.xml": (16, 0),
+    "rolabelimg/HIT-UAV-voc/Annotations/0_80_80_0_02256.xml": (12, 0),
+    "rolabelimg/HIT-UAV-voc/Annotations/1_110_60_0_09118.xml": (8, 0),
+    "rolabelimg/HIT-UAV-voc/Annotations/1_120_80_0_02970.xml": (8, 0),
+    "rolabelimg/HIT-UAV-voc/Annotations/1_130_60_0_07248.xml": (13, 0),
+    "rolabelimg/HIT-UAV-voc/Annotations/1_130_60_0_10056.xml": (0, 0),
+    "rolabelimg/HIT-UAV-voc/Annotations/1_60_50_0_00305.xml": (8, 0),
     "rolabelimg/roLabelImg-demo/demo.xml": (2, 2),
     "rolabelimg/roLabelImg-demo/demo2.xml": (2, 0),
     "rolabelimg/roLabelImg-demo/demo3.xml": (2, 2),
@@ -213,15 +224,20 @@ def test_corpus_every_file_reads_with_its_counts(corpus):
     )
     assert found == sorted(CORPUS_COUNTS)
     for rel, (n_ro, n_bb) in CORPUS_COUNTS.items():
-        s, skips = read_one(corpus / rel)
+        dialect = rel.split("/")[0]
+        reader = {"labelimg2": labelimg2, "rolabelimg": rolabelimg}[dialect]
+        (s,), skips = reader.read_file(corpus / rel, corpus, ReadOptions())
         assert skips == [], rel
         assert len(s.grasps) == n_ro + n_bb, rel
         assert int(s.meta["bndbox"].sum()) == n_bb, rel
-        dialect = rel.split("/")[0]
         assert s.meta["dialect"] == dialect
-        assert labelimg2.dialect_of(corpus / rel) == rolabelimg.dialect_of(corpus / rel) == dialect
+        # a file without objects shows no dialect: it reads as its folder's (reader's)
+        shown = dialect if n_ro + n_bb else None
+        assert labelimg2.dialect_of(corpus / rel) == rolabelimg.dialect_of(corpus / rel) == shown
         assert labelimg2.sniff(corpus / rel) and rolabelimg.sniff(corpus / rel)
-        assert s.id == Path(rel).stem and s.size is not None and s.image is None
+        assert s.id == Path(rel).stem and s.size is not None
+        if "HIT-UAV" not in rel:  # (HIT-UAV keeps its images in ../JPEGImages)
+            assert s.image is None
         # --bndbox skip leaves the axis-aligned objects out, one counted Skip each.
         s2, skips2 = read_one(corpus / rel, bndbox="skip")
         assert len(s2.grasps) == n_ro and len(skips2) == n_bb
@@ -231,7 +247,10 @@ def test_corpus_folders_detect_as_their_dialect(corpus):
     assert converters.detect(corpus / "labelimg2") == "labelimg2"
     assert converters.detect(corpus / "rolabelimg") == "rolabelimg"
     ds = converters.read(corpus / "rolabelimg")
-    assert ds.format == "rolabelimg" and ds.n_grasps == 18 and ds.skips == []
+    assert ds.format == "rolabelimg" and ds.n_grasps == 105 and ds.skips == []  # 18 + 87
+    assert len(ds) == 14 and {s.meta["dialect"] for s in ds} == {"rolabelimg"}
+    empty = [s for s in ds if len(s.grasps) == 0]
+    assert [s.id for s in empty] == ["1_130_60_0_10056"]
 
 
 def test_corpus_metadata_of_demo3(corpus):
@@ -356,7 +375,7 @@ def test_formula_by_hand(tmp_path, angle, corners, theta, direction):
 
 def test_degrees_option(tmp_path):
     p = write_xml(tmp_path, "a.xml", [("robndbox", "g", ["100", "50", "40", "20", "90"], 0)])
-    with pytest.raises(DataError, match="--angle-unit deg"):
+    with pytest.raises(DataError, match="may hold degrees"):
         read_one(p)  # 90 rad > 2π
     s, _ = read_one(p, angle_unit="deg")
     assert np.abs(s.grasps.corners[0] - FORMULA_CASES[1][1]).max() < 1e-9
@@ -438,8 +457,9 @@ def test_round_trip_xml_to_xml(objs, src, dst, verified):
         p.write_text(xml_text(objects, src, verified=verified), encoding="utf-8")
         s, skips = read_one(p)
         assert skips == [] and len(s.grasps) == len(objects)
-        # the dialect shows in the objects; a file without any reads as labelimg2
+        # the dialect shows in the objects; a file without any reads as the reader's dialect
         assert s.meta["dialect"] == (src if objects else "labelimg2")
+        assert rolabelimg.read_file(p)[0][0].meta["dialect"] == (src if objects else "rolabelimg")
         assert s.meta["verified"] == verified
         rep = converters.write(Dataset([s]), tmp / "out", dst, WriteOptions(images="none"))
         assert rep.grasps == len(objects) and rep.notes == []
@@ -457,7 +477,7 @@ def test_round_trip_xml_to_xml(objs, src, dst, verified):
                 assert circ(a[4], b["values"][4], period) < 1e-6
         s2, skips2 = read_one(out)
         # graspdata's LabelImg2 output carries <type> too; <extra/> still marks it LabelImg2
-        assert skips2 == [] and labelimg2.dialect_of(out) == (dst if objects else "labelimg2")
+        assert skips2 == [] and labelimg2.dialect_of(out) == (dst if objects else None)
         assert s2.meta["difficult"].tolist() == [d for *_, d in objects]
         assert s2.meta["verified"] == verified
         assert np.allclose(s2.grasps.params[:, :4], s.grasps.params[:, :4], atol=1e-6)
@@ -799,12 +819,53 @@ def test_angle_above_two_pi_suggests_degrees(tmp_path):
     )
     with pytest.raises(DataError) as e:
         read_one(p)
-    assert "--angle-unit deg" in e.value.message and e.value.file == str(p)
+    assert "may hold degrees" in e.value.message and e.value.file == str(p)
+    assert "--" not in e.value.message  # library messages name no CLI flag
     assert p.read_text().splitlines()[e.value.line - 1].strip() == "<angle>120</angle>"
     # 2π written to 6 decimals (6.283185) and a hair above are still radians
     p2 = write_xml(tmp_path, "b.xml", one_ro(1, 2, 3, 4, 6.2831859))
     s, _ = read_one(p2)
     assert s.grasps.theta[0] == pytest.approx(6.2831859 - 2 * math.pi, abs=1e-9)
+
+
+@pytest.mark.parametrize("first", ["bndbox", "robndbox"])
+def test_degrees_on_one_line_name_the_angle_read(tmp_path, first):
+    """A file on one line, the 270 in its second object: the error quotes that <angle>."""
+    objs = [
+        (first, "a", ["1", "2", "3", "4"] + (["0.5"] if first == "robndbox" else []), 0),
+        ("robndbox", "b", ["1", "2", "3", "4", "270"], 0),
+    ]
+    p = tmp_path / "a.xml"
+    p.write_text(xml_text(objs).replace("\n", "").replace("\t", ""))
+    assert p.read_text().count("\n") == 0
+    with pytest.raises(DataError) as e:
+        read_one(p)
+    assert (e.value.file, e.value.line) == (str(p), 1)
+    assert e.value.message.startswith("<angle> 270 is above 2π") and "degrees" in e.value.message
+    r = CliRunner().invoke(main, ["convert", str(p), str(tmp_path / "o"), "--to", "csv"])
+    assert r.exit_code == 1 and r.output.strip().splitlines() == [f"error: {e.value}"]
+
+
+@pytest.mark.parametrize(
+    "values,reason",
+    [
+        (["1e16", "2", "3", "4", "0"], "<robndbox> values beyond 1e+15 px"),
+        (["1", "2", "1e300", "1e300", "0"], "<robndbox> values beyond 1e+15 px"),
+        (["1", "2", "3", "4", "1e999"], "<robndbox> <angle> is not a finite number"),
+        (["-inf", "2", "3", "4", "0"], "<robndbox> <cx> is not a finite number"),
+    ],
+)
+def test_huge_and_non_finite_values_are_counted_skips(tmp_path, values, reason):
+    p = write_xml(tmp_path, "a.xml", [("robndbox", "g", values, 0)] + one_ro(5, 5, 2, 2, 0))
+    for unit in ("rad", "deg"):
+        s, skips = read_one(p, angle_unit=unit)
+        assert len(s.grasps) == 1 and [k.line for k in skips] == [10]
+        assert skips[0].reason.startswith(reason)
+        assert np.isfinite(s.grasps.corners).all()
+    # a box of ±1.7e308 corners: its width would overflow to inf
+    bb = [("bndbox", "b", ["-1" + "0" * 308, "0", "1" + "0" * 308, "5"], 0)]
+    s, skips = read_one(write_xml(tmp_path, "b.xml", bb))
+    assert len(s.grasps) == 0 and len(skips) == 1
 
 
 def test_filename_with_path_components_is_refused(tmp_path):
@@ -815,71 +876,162 @@ def test_filename_with_path_components_is_refused(tmp_path):
         assert e.value.file == str(p) and e.value.line == 3
 
 
-def _xxe(tmp_path: Path) -> tuple[Path, str]:
-    secret = tmp_path / "secret.txt"
-    secret.write_text("TOPSECRET-CONTENT")
-    p = tmp_path / "src" / "x.xml"
-    p.parent.mkdir()
-    p.write_text(
-        '<?xml version="1.0"?>\n'
-        f'<!DOCTYPE annotation [<!ENTITY xxe SYSTEM "file://{secret}">]>\n'
-        + xml_text(one_ro(5, 5, 2, 2, 0, name="&xxe;"))
-        .replace("&amp;xxe;", "&xxe;")
-        .replace("<filename>img.png", "<filename>&xxe;")
+# -- XML that reaches outside itself ------------------------------------------------------------
+OLD_ATIME = 1_000_000  # s since the epoch: any read of the file (even under relatime) moves it
+
+
+def _bait(tmp_path: Path, name="secret.txt", text="TOPSECRET-CONTENT") -> Path:
+    """A file with an old access time: reading it (even under relatime) would change that."""
+    f = tmp_path / name
+    f.write_text(text)
+    os.utime(f, (OLD_ATIME, os.stat(f).st_mtime))
+    return f
+
+
+def _untouched(f: Path) -> bool:
+    return os.stat(f).st_atime == OLD_ATIME
+
+
+def utf7_all(text: str) -> bytes:
+    """``text`` as one UTF-7 base64 run: not one of its ASCII characters shows in the bytes."""
+    return b"+" + base64.b64encode(text.encode("utf-16-be")).rstrip(b"=") + b"-"
+
+
+ENCODINGS = {
+    # name: text → bytes, as a file in that encoding holds it (libxml2 reads them all)
+    "utf-8": lambda t: t.encode("utf-8"),
+    "utf-8 BOM": lambda t: b"\xef\xbb\xbf" + t.encode("utf-8"),
+    "utf-16-le BOM": lambda t: b"\xff\xfe" + t.encode("utf-16-le"),
+    "utf-16-be BOM": lambda t: b"\xfe\xff" + t.encode("utf-16-be"),
+    "utf-32 BOM": lambda t: t.encode("utf-32"),
+    "utf-7": lambda t: b'<?xml version="1.0" encoding="UTF-7"?>\n' + utf7_all(t),
+    "latin-1": lambda t: b'<?xml version="1.0" encoding="ISO-8859-1"?>\n' + t.encode("latin-1"),
+}
+
+
+def _doctypes(target: Path) -> dict[str, str]:
+    """DOCTYPEs that would open ``target`` (or explode) if the parser followed them."""
+    url = f"file://{target}"
+    lol = "".join(f'<!ENTITY lol{i} "{("&lol" + str(i - 1) + ";") * 10}">' for i in range(1, 10))
+    return {
+        "external entity": f'<!DOCTYPE annotation [<!ENTITY xxe SYSTEM "{url}">]>',
+        "external DTD": f'<!DOCTYPE annotation SYSTEM "{target}">',
+        "public DTD": f'<!DOCTYPE annotation PUBLIC "-//x//y" "{url}">',
+        "parameter entity": f'<!DOCTYPE annotation [<!ENTITY % pe SYSTEM "{target}"> %pe;]>',
+        "billion laughs": f'<!DOCTYPE annotation [<!ENTITY lol0 "lol">{lol}]>',
+        "internal entity": '<!DOCTYPE annotation [<!ENTITY xxe "inside">]>',
+    }
+
+
+def _hostile(tmp_path: Path, doctype: str, encoding: str, name="x.xml") -> Path:
+    ref = "&lol9;" if "lol9" in doctype else "&xxe;"
+    body = xml_text(one_ro(5, 5, 2, 2, 0, name="N")).replace(
+        "<name>N</name>", f"<name>{ref}</name>"
     )
-    return p, "TOPSECRET-CONTENT"
+    p = tmp_path / name
+    p.write_bytes(ENCODINGS[encoding](doctype + "\n" + body))
+    return p
 
 
-def test_xxe_is_refused_and_never_read(tmp_path):
-    p, secret = _xxe(tmp_path)
-    with pytest.raises(DataError, match="declares XML entities") as e:
+@pytest.mark.parametrize("encoding", sorted(ENCODINGS))
+@pytest.mark.parametrize("kind", sorted(_doctypes(Path("/x"))))
+def test_doctype_with_a_subset_is_refused_in_every_encoding(tmp_path, kind, encoding):
+    secret = _bait(tmp_path)
+    p = _hostile(tmp_path, _doctypes(secret)[kind], encoding)
+    if encoding in ("utf-16-le BOM", "utf-16-be BOM", "utf-32 BOM", "utf-7"):
+        assert b"<!DOCTYPE" not in p.read_bytes()  # only the parsed document shows it
+    # (a bomb the bytes do not show is stopped by libxml2 itself, a syntax error, as quickly)
+    why = "DOCTYPE with an internal or external subset|entity amplification factor exceeded"
+    with pytest.raises(DataError, match=why) as e:
         read_one(p)
-    assert e.value.file == str(p) and e.value.line == 2 and secret not in str(e.value)
-    # through the command: exit 1, the secret in no output and no file written
+    assert e.value.file == str(p) and "\n" not in str(e.value)
+    assert "TOPSECRET" not in str(e.value) and "inside" not in str(e.value)
+    assert _untouched(secret)
+    # the registry refuses it too, before anything is read
+    with pytest.raises(DataError, match=why):
+        converters.read(p.parent, "labelimg2")
+
+
+def test_xxe_through_the_command_writes_nothing(tmp_path):
+    secret = _bait(tmp_path)
+    src = tmp_path / "src"
+    src.mkdir()
+    _hostile(src, _doctypes(secret)["external entity"], "utf-8")
     dst = tmp_path / "dst"
     r = CliRunner().invoke(
-        main, ["convert", str(p.parent), str(dst), "--from", "labelimg2", "--to", "labelimg2"]
+        main, ["convert", str(src), str(dst), "--from", "labelimg2", "--to", "labelimg2"]
     )
-    assert r.exit_code == 1 and secret not in r.output and "declares XML entities" in r.output
-    assert not dst.exists()
+    assert r.exit_code == 1
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "x.xml" in lines[0]
+    assert "TOPSECRET" not in r.output and not dst.exists() and _untouched(secret)
 
 
-def test_entities_refused_in_utf16_too(tmp_path):
-    p, secret = _xxe(tmp_path)
-    q = tmp_path / "x16.xml"
-    q.write_bytes(p.read_text().replace('encoding="utf-8"', "").encode("utf-16"))
-    with pytest.raises(DataError, match="declares XML entities") as e:
-        read_one(q)
-    assert secret not in str(e.value)
+def _parse_with_deadline(path: Path, fifo: Path, seconds: float = 20.0):
+    """voc_xml.parse(path) in a thread; if it is still blocked after ``seconds`` (opening the
+    FIFO waits for a writer forever), open the FIFO's other end to release it. Returns
+    (finished in time, the exception raised)."""
+    out: list = []
+
+    def run():
+        try:
+            voc_xml.parse(path)
+            out.append(None)
+        except Exception as e:  # noqa: BLE001 - handed to the test
+            out.append(e)
+
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    t.join(seconds)
+    hung = t.is_alive()
+    if hung:
+        fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)  # the blocked reader gets EOF
+        os.close(fd)
+        t.join(5)
+    return not hung, (out or [None])[0]
 
 
-def test_billion_laughs_refused_quickly(tmp_path):
-    ents = ['<!ENTITY lol0 "lol">'] + [
-        f'<!ENTITY lol{i} "{("&lol" + str(i - 1) + ";") * 10}">' for i in range(1, 10)
-    ]
-    p = tmp_path / "bomb.xml"
-    p.write_text(
-        '<?xml version="1.0"?>\n<!DOCTYPE annotation [\n'
-        + "\n".join(ents)
-        + "\n]>\n<annotation><object><name>&lol9;</name></object></annotation>\n"
-    )
-    t0 = time.perf_counter()
-    with pytest.raises(DataError, match="declares XML entities"):
-        read_one(p)
-    assert time.perf_counter() - t0 < 1.0
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-16-le BOM", "utf-7"])
+@pytest.mark.parametrize("kind", ["external entity", "external DTD", "parameter entity"])
+def test_a_fifo_named_by_the_doctype_is_never_opened(tmp_path, kind, encoding):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    p = _hostile(tmp_path, _doctypes(fifo)[kind], encoding)
+    in_time, err = _parse_with_deadline(p, fifo)
+    assert in_time, "the parser opened the FIFO"
+    assert isinstance(err, DataError) and "DOCTYPE" in err.message
 
 
-def test_undeclared_entity_and_external_dtd_are_not_followed(tmp_path):
-    secret = tmp_path / "secret.dtd"
-    secret.write_text('<!ENTITY leak "TOPSECRET">')
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-16-le BOM", "utf-7"])
+def test_an_undeclared_entity_is_an_error_not_an_empty_name(tmp_path, encoding):
+    body = xml_text(one_ro(5, 5, 2, 2, 0, name="N")).replace("<name>N</name>", "<name>&xxe;</name>")
     p = tmp_path / "a.xml"
-    p.write_text(
-        f'<!DOCTYPE annotation SYSTEM "file://{secret}">\n'
-        + xml_text(one_ro(5, 5, 2, 2, 0, name="&leak;")).replace("&amp;", "&")
-    )
-    with pytest.raises(DataError, match="declared outside the file") as e:
-        read_one(p)  # the external DTD is never loaded, so &leak; stays unresolved
-    assert "TOPSECRET" not in str(e.value)
+    p.write_bytes(ENCODINGS[encoding](body))
+    with pytest.raises(DataError, match="syntax error: Entity 'xxe' not defined") as e:
+        read_one(p)
+    # xml_text's layout: the first object's <name> is on line 11 (the UTF-7 declaration adds 1)
+    assert e.value.file == str(p) and e.value.line == (12 if encoding == "utf-7" else 11)
+
+
+def test_a_bare_doctype_reads(tmp_path):
+    plain = write_xml(tmp_path, "a.xml", one_ro(5, 5, 2, 2, 0.3))
+    p = tmp_path / "b.xml"
+    p.write_text("<!DOCTYPE annotation>\n" + plain.read_text())
+    a, _ = read_one(plain)
+    b, _ = read_one(p)
+    assert np.array_equal(a.grasps.corners, b.grasps.corners)
+
+
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-16-le BOM"])
+def test_xinclude_is_refused_and_never_followed(tmp_path, encoding):
+    secret = _bait(tmp_path)
+    xi = f'<xi:include xmlns:xi="http://www.w3.org/2001/XInclude" href="{secret}" parse="text"/>'
+    body = xml_text(one_ro(5, 5, 2, 2, 0, name="N")).replace("<name>N</name>", f"<name>{xi}</name>")
+    p = tmp_path / "a.xml"
+    p.write_bytes(ENCODINGS[encoding](body))
+    with pytest.raises(DataError, match="XInclude") as e:
+        read_one(p)
+    assert e.value.file == str(p) and e.value.line == 11 and _untouched(secret)
 
 
 def test_bad_size_value(tmp_path):

@@ -7,6 +7,7 @@ import importlib
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from itertools import islice
 from pathlib import Path
 from types import ModuleType
 
@@ -54,9 +55,11 @@ def detect(path: Path, sniff_limit: int = 5) -> str:
         if files and any(mod.sniff(f) for f in files[:sniff_limit]):
             found[name] = len(files)
     if {"labelimg2", "rolabelimg"} <= set(found):
-        # Same files seen by both XML readers: decide by the dialect of the files themselves.
+        # Same files seen by both XML readers: the first 50 files whose objects show a dialect
+        # decide (files without objects do not; with none deciding, LabelImg2).
         xml = get("labelimg2")
-        dialects = Counter(xml.dialect_of(f) for f in xml.find(path)[:50])
+        shown = (d for d in map(xml.dialect_of, xml.find(path)) if d is not None)
+        dialects = Counter(islice(shown, 50))
         found.pop("rolabelimg" if dialects["labelimg2"] >= dialects["rolabelimg"] else "labelimg2")
     if len(found) == 1:
         return next(iter(found))

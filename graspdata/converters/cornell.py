@@ -178,6 +178,8 @@ def read_corners(path: Path, edge: str = "first") -> tuple[np.ndarray, list[Skip
     or undecodable file. ``edge="literal"`` rolls the corners so p1→p2 becomes the first edge."""
     if edge not in ("first", "literal"):
         raise UsageError(f"cornell_edge must be 'first' or 'literal', not {edge!r}")
+    if os.path.getsize(path) == 0:  # 0 bytes: nothing labelled (or no negatives)
+        return np.zeros((0, 4, 2)), []
     corners, firsts, skips = parse_rectangles(read_text(path), path)
     if edge == "literal":
         corners = corners[:, [1, 2, 3, 0]]
@@ -451,8 +453,8 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         for label, suffix in ((True, "cpos.txt"), (False, "cneg.txt")):
             sel = finite & (g.label == label)
             n = int(sel.sum())
-            if n == 0:
-                if label and len(g):
+            if n == 0 and (len(g) or not label):  # no grasps at all: an empty cpos.txt
+                if label:
                     no_pos.append(s.id)
                 continue
             pending.append((f"{base}{suffix}", c[sel]))
@@ -512,7 +514,7 @@ def _examples(ids: list[str], k: int = 5) -> str:
 def _notes(rep, cornell, no_grasps, no_pos, masks, named, sizes_off, size_unknown) -> None:
     if no_grasps:
         rep.notes.append(
-            f"{len(no_grasps)} sample(s) without grasps: no annotation file written for them "
+            f"{len(no_grasps)} sample(s) without grasps: written as an empty cpos.txt "
             f"({_examples(no_grasps)})"
         )
     if no_pos and cornell:

@@ -6,14 +6,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..dataset import Dataset
+from ..dataset import Dataset, Sample
+from ..errors import Skip
 from . import voc_xml
-from .base import WriteOptions, WriteReport
-from .voc_xml import dialect_of, find, read_file, sniff
+from .base import ReadOptions, WriteOptions, WriteReport
+from .voc_xml import dialect_of, find, sniff
 
 NAME = "labelimg2"
 
 __all__ = ["NAME", "dialect_of", "find", "read_file", "sniff", "write"]
+
+
+def read_file(
+    path: Path, root: Path | None = None, opts: ReadOptions | None = None
+) -> tuple[list[Sample], list[Skip]]:
+    """One XML file of either dialect; a file without objects reads as this dialect."""
+    return voc_xml.read_file(path, root, opts, dialect=NAME)
 
 
 def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteReport:

@@ -38,18 +38,35 @@ _TRY_EXTS = IMAGE_EXTS + tuple(e.upper() for e in IMAGE_EXTS)
 HEAD_BYTES = 65536  # sniff / dialect_of look at this much of a file
 DECIMALS = 10  # places written for robndbox values (the tools write 4–6; 10 keeps
 # chains through other formats within 1e-6 px at any box size)
+MAX_COORD = 1e15  # px: beyond this a float64 holds no tenth of a pixel (and sums overflow)
 RECT_TOL = 1e-5  # px: kept corners further than this from the written rectangle → a note
 
-_PARSER = etree.XMLParser(
-    resolve_entities=False,
-    no_network=True,
-    load_dtd=False,
-    huge_tree=False,
-    collect_ids=False,
-    remove_blank_text=True,
-    remove_comments=True,
-    remove_pis=True,
-)
+
+class _NoExternal(etree.Resolver):
+    """Answers every request for an external DTD or entity with an empty document, so that no
+    file or URL is opened whatever libxml2 is asked to load (a second line of defence: the
+    options below already load nothing, and such documents are refused)."""
+
+    def resolve(self, system_url, public_id, context):
+        return self.resolve_string("", context)
+
+
+def _parser() -> etree.XMLParser:
+    # collect_ids stays at its default: collect_ids=False makes libxml2 (2.14) load external DTDs.
+    p = etree.XMLParser(
+        resolve_entities=False,
+        no_network=True,
+        load_dtd=False,
+        huge_tree=False,
+        remove_blank_text=True,
+        remove_comments=True,
+        remove_pis=True,
+    )
+    p.resolvers.add(_NoExternal())
+    return p
+
+
+_PARSER = _parser()
 
 # ---------------------------------------------------------------------------------------------
 # finding and sniffing
@@ -69,6 +86,8 @@ _OBJECT_RE = re.compile(rb"<object[\s>]")
 _BOX_RE = re.compile(rb"<(?:ro)?bndbox[\s>]")
 _TYPE_RE = re.compile(rb"<type[\s>]")
 _EXTRA_RE = re.compile(rb"<extra[\s>/]")
+_FILENAME_RE = re.compile(rb"<filename[\s>/]")
+_SIZE_RE = re.compile(rb"<size[\s>/]")
 
 
 def _head(path: Path) -> bytes:
@@ -77,8 +96,9 @@ def _head(path: Path) -> bytes:
 
 
 def sniff(path: Path) -> bool:
-    """Root element ``<annotation>`` and an ``<object>`` with ``<robndbox>`` or ``<bndbox>``
-    in the first 64 KiB (no parse). Cannot see a first object that starts beyond that."""
+    """Root element ``<annotation>`` and, in the first 64 KiB (no parse), an ``<object>`` with
+    ``<robndbox>`` or ``<bndbox>``, or no ``<object>`` at all but ``<filename>`` and ``<size>``
+    (an image with nothing labelled). Cannot see a first object that starts beyond that."""
     try:
         head = _head(path)
     except OSError:
@@ -86,19 +106,24 @@ def sniff(path: Path) -> bool:
     if not _ROOT_RE.match(head):
         return False
     m = _OBJECT_RE.search(head)
-    return bool(m and _BOX_RE.search(head, m.end()))
+    if m is None:
+        return bool(_FILENAME_RE.search(head) and _SIZE_RE.search(head))
+    return bool(_BOX_RE.search(head, m.end()))
 
 
-def dialect_of(path: Path) -> str:
-    """``"rolabelimg"`` when the objects carry ``<type>`` (and no LabelImg2 ``<extra>``), else
-    ``"labelimg2"``; looks at the first 64 KiB only. ``<extra>`` decides for files that carry
-    both, such as graspdata's own LabelImg2 output (which adds ``<type>`` for roLabelImg)."""
+def dialect_of(path: Path) -> str | None:
+    """``"rolabelimg"`` when the objects carry ``<type>`` (and no LabelImg2 ``<extra>``),
+    ``"labelimg2"`` for other objects, None for a file without objects (undecided: it reads
+    with the folder's dialect). Looks at the first 64 KiB only. ``<extra>`` decides for files
+    that carry both, such as graspdata's own LabelImg2 output (which adds ``<type>``)."""
     try:
         head = _head(path)
     except OSError:
-        return "labelimg2"
+        return None
     m = _OBJECT_RE.search(head)
-    if m and _TYPE_RE.search(head, m.end()) and not _EXTRA_RE.search(head, m.end()):
+    if m is None:
+        return None
+    if _TYPE_RE.search(head, m.end()) and not _EXTRA_RE.search(head, m.end()):
         return "rolabelimg"
     return "labelimg2"
 
@@ -108,44 +133,49 @@ def dialect_of(path: Path) -> str:
 
 
 def parse(path: Path) -> etree._Element:
-    """The root element of ``path``; DataError for an empty file, a document that declares
-    entities (refused before parsing: XXE, billion laughs), one that refers to entities it does
-    not declare (an external DTD is never loaded), or an XML syntax error (with its line)."""
+    """The root element of ``path``; DataError for an unreadable or empty file, an XML syntax
+    error (with its line; an undeclared entity is one), a DOCTYPE with an internal or external
+    subset (DTD, entities: refused in any encoding, before parsing where the bytes show it) and
+    an XInclude element. Nothing but ``path`` is ever opened."""
     path = Path(path)
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise DataError(f"cannot read the file: {e.strerror or e}", path) from None
     body = data[3:] if data.startswith(b"\xef\xbb\xbf") else data
     if not body.strip():
         raise DataError("empty file", path)
-    # Files without "<!" (no DOCTYPE) in an ASCII-compatible encoding cannot hold entities.
-    careful = b"<!" in data or b"\x00" in body[:4] or body[:1] not in b"<\t\n\r "
-    if careful:
-        i = data.find(b"<!ENTITY")
-        if i >= 0:
-            raise DataError(_ENTITY_MSG, path, data.count(b"\n", 0, i) + 1)
+    i = data.find(b"<!DOCTYPE")
+    if i >= 0 and not _BARE_DOCTYPE.match(data, i):
+        raise DataError(_DOCTYPE_MSG, path, data.count(b"\n", 0, i) + 1)
     try:
         root = etree.fromstring(data, _PARSER)
     except etree.XMLSyntaxError as e:
         raise DataError(f"XML syntax error: {e.msg}", path, e.lineno) from None
-    if careful:
-        dtd = root.getroottree().docinfo.internalDTD
-        if dtd is not None and next(iter(dtd.iterentities()), None) is not None:
-            # Entities declared in an encoding the byte scan could not see (UTF-16, ...).
-            raise DataError(_ENTITY_MSG, path, 1)
-        ref = next(root.iter(etree.Entity), None)
-        if ref is not None:
-            raise DataError(
-                f"refers to entity {ref.text} declared outside the file: refused "
-                "(external DTDs are never loaded)",
-                path,
-                ref.sourceline,
-            )
+    tree = root.getroottree()
+    if tree.docinfo.internalDTD is not None and not _is_bare(tree):
+        # A DOCTYPE in an encoding the byte scan cannot read (UTF-16, UTF-7, ...).
+        raise DataError(_DOCTYPE_MSG, path)
+    inc = next(root.iter(*_XINCLUDE), None)
+    if inc is not None:
+        raise DataError("XInclude element: refused (never followed)", path, inc.sourceline)
     return root
 
 
-_ENTITY_MSG = (
-    "document declares XML entities (<!ENTITY>): refused, nothing read "
-    "(entity expansion can read local files or explode in size)"
+_BARE_DOCTYPE = re.compile(rb"<!DOCTYPE\s+[^\s\[>]+\s*>")
+_XINCLUDE = ("{http://www.w3.org/2001/XInclude}*", "{http://www.w3.org/2003/XInclude}*")
+_DOCTYPE_MSG = (
+    "DOCTYPE with an internal or external subset (a DTD, entities): refused, nothing read "
+    "(it could make the reader open other files or explode in size)"
 )
+
+
+def _is_bare(tree: etree._ElementTree) -> bool:
+    """Whether the document's DOCTYPE is ``<!DOCTYPE name>``: no SYSTEM/PUBLIC id, no subset."""
+    info = tree.docinfo
+    bare = f"<!DOCTYPE {info.root_name}>"
+    return info.doctype == bare and etree.tostring(tree).startswith(bare.encode() + b"\n")
+
 
 # ---------------------------------------------------------------------------------------------
 # reading
@@ -244,9 +274,14 @@ def _filename(el: etree._Element | None, path: Path) -> str | None:
 
 
 def read_file(
-    path: Path, root: Path | None = None, opts: ReadOptions | None = None
+    path: Path,
+    root: Path | None = None,
+    opts: ReadOptions | None = None,
+    dialect: str = "labelimg2",
 ) -> tuple[list[Sample], list[Skip]]:
-    """One XML file (either dialect) → one Sample and a Skip for every object left out."""
+    """One XML file (either dialect) → one Sample and a Skip for every object left out.
+    ``dialect``: the ``meta["dialect"]`` of a file without objects (its own objects decide
+    otherwise); the format modules pass their own name."""
     opts = opts or ReadOptions()
     _check_read_opts(opts)
     path = Path(path)
@@ -270,12 +305,13 @@ def read_file(
         elif tag == "size" and size_el is None:
             size_el = c
 
-    rows, is_bb, lines, names, difficult, truncated, dialect = _objects(
+    rows, is_bb, boxes, names, difficult, truncated, found = _objects(
         objects, opts.bndbox == "grasp", fpath, skips
     )
+    lines = [b.getparent().sourceline for b in boxes]
     arr = np.array(rows, dtype=np.float64).reshape(-1, 5)
     bb = np.array(is_bb, dtype=bool)
-    ok = _check_rows(arr, bb, lines, objects, opts.angle_unit == "deg", path, skips)
+    ok = _check_rows(arr, bb, lines, boxes, opts.angle_unit == "deg", path, skips)
     if not ok.all():
         arr, bb = arr[ok], bb[ok]
         names, difficult, truncated = (
@@ -295,7 +331,7 @@ def read_file(
         depth = _size_value(s.get("depth"), path)
     size = (width, height) if width and height else None
     meta = {
-        "dialect": dialect,
+        "dialect": found or dialect,
         "folder": folder.text if folder is not None else None,
         "filename": filename,
         "path": path_el.text if path_el is not None else None,
@@ -311,10 +347,11 @@ def read_file(
 
 def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
     """One pass over the ``<object>`` elements: raw rows (cx, cy, w, h, α) or (xmin, ymin,
-    xmax, ymax, 0), unchecked; objects without a readable box become Skips."""
+    xmax, ymax, 0), unchecked; objects without a readable box become Skips. The dialect the
+    objects show is None when there are none."""
     rows: list[tuple[float, ...]] = []
     is_bb: list[bool] = []
-    lines: list[int] = []
+    boxes: list[etree._Element] = []
     names: list[str] = []
     difficult: list[bool] = []
     truncated: list[bool] = []
@@ -329,9 +366,10 @@ def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
         try:
             if ro is not None:
                 row = _box_row(ro, _RO_KEYS, "robndbox", obj.sourceline)
-                box = False
+                box, el = False, ro
             elif "bndbox" in kids:
-                row = (*_box_row(kids["bndbox"], _BB_KEYS, "bndbox", obj.sourceline), 0.0)
+                el = kids["bndbox"]
+                row = (*_box_row(el, _BB_KEYS, "bndbox", obj.sourceline), 0.0)
                 if not keep_bb:
                     skips.append(
                         Skip(
@@ -347,15 +385,15 @@ def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
             continue
         rows.append(row)
         is_bb.append(box)
-        lines.append(obj.sourceline)
+        boxes.append(el)
         n = kids.get("name")
         names.append("" if n is None or n.text is None else n.text)
         d = kids.get("difficult")
         difficult.append(d is not None and d.text != "0" and _flag(d))
         t = kids.get("truncated")
         truncated.append(t is not None and t.text != "0" and _flag(t))
-    dialect = "rolabelimg" if has_type and not has_extra else "labelimg2"
-    return rows, is_bb, lines, names, difficult, truncated, dialect
+    dialect = None if not objects else "rolabelimg" if has_type and not has_extra else "labelimg2"
+    return rows, is_bb, boxes, names, difficult, truncated, dialect
 
 
 def _box_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[float, ...]:
@@ -370,20 +408,20 @@ def _box_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[flo
 
 def _slow_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[float, ...]:
     """The values of ``box`` with a precise reason (missing, empty, not a number)."""
-    v = {}
-    for c in box:
-        v.setdefault(c.tag, c)
+    v = {c.tag: c for c in box}  # the last of a repeated value, as the fast path
     return tuple(_number(v.get(k), k, tag, line) for k in keys)
 
 
-def _check_rows(arr, bb, lines, objects, deg: bool, path: Path, skips: list[Skip]) -> np.ndarray:
-    """Vectorised checks of the raw rows: finite, positive size; radians at most 2π (else a
-    DataError). Converts degrees to radians in place. Returns the rows to keep."""
+def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip]) -> np.ndarray:
+    """Vectorised checks of the raw rows: finite, within ±MAX_COORD, positive size; radians at
+    most 2π (else a DataError). Converts degrees to radians in place. Returns the rows to
+    keep."""
     any_bb = bool(bb.any())
     if deg:
         arr[~bb, 4] = np.deg2rad(arr[~bb, 4])
     with np.errstate(invalid="ignore"):
         finite = np.isfinite(arr).all(axis=1)
+        huge = finite & (np.abs(arr[:, :4]) > MAX_COORD).any(axis=1)
         if any_bb:
             pos = np.where(
                 bb,
@@ -395,16 +433,15 @@ def _check_rows(arr, bb, lines, objects, deg: bool, path: Path, skips: list[Skip
         if not deg:
             big = finite & (np.abs(arr[:, 4]) > TWO_PI + ANGLE_EPS)
             if big.any():
-                line = lines[int(np.argmax(big))]
-                obj = next(o for o in objects if o.sourceline == line)
-                el = obj.find("robndbox/angle")
+                i = int(np.argmax(big))
+                el = [c for c in boxes[i] if c.tag == "angle"][-1]  # the value read
                 raise DataError(
-                    f"<angle> {el.text.strip()} is above 2π: this file holds degrees? "
-                    "read it with --angle-unit deg",
+                    f"<angle> {el.text.strip()[:40]} is above 2π radians: the file may hold "
+                    "degrees (read it with the angle unit deg)",
                     path,
                     el.sourceline,
                 )
-    ok = finite & pos
+    ok = finite & pos & ~huge
     for i in np.flatnonzero(~ok):
         x, keys, tag = (
             arr[i],
@@ -414,6 +451,8 @@ def _check_rows(arr, bb, lines, objects, deg: bool, path: Path, skips: list[Skip
         if not finite[i]:
             bad = next(k for k, val in zip(keys, x, strict=False) if not np.isfinite(val))
             reason = f"<{tag}> <{bad}> is not a finite number"
+        elif huge[i]:
+            reason = f"<{tag}> values beyond {MAX_COORD:g} px (no sub-pixel precision left)"
         elif bb[i]:
             reason = f"<bndbox> {x[0]:g},{x[1]:g} to {x[2]:g},{x[3]:g} has no positive size"
         else:
