@@ -13,7 +13,7 @@ from .dataset import Dataset, Sample
 from .errors import DataError, Skip
 from .schema import GraspSet
 
-ERROR, WARNING = "error", "warning"
+ERROR, WARNING, INFO = "error", "warning", "info"
 XML_FORMATS = ("labelimg2", "rolabelimg")
 TWO_PI = 2 * np.pi
 
@@ -185,6 +185,7 @@ CODES = {
     "not-rectangle": "a kept quad is further than --tolerance px from a rectangle",
     "duplicate": "the same grasp (same label) appears more than once in a sample",
     "wh-swapped": "w/h order against the dataset's majority (a convention mix-up?)",
+    "no-grasps": "information: a sample without grasps (an image with nothing labelled)",
 }
 
 
@@ -278,6 +279,9 @@ def validate(
         f = _file_of(s)
         size = _image_checks(s, f, decode, problems)
         if not len(s.grasps):
+            problems.append(
+                Problem(INFO, "no-grasps", f, "no grasps (nothing labelled)", sample=s.id)
+            )
             continue
         lo, hi = start[k], start[k + 1]
         sl = slice(lo, hi)

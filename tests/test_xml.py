@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import base64
+import json
 import math
 import os
 import re
@@ -251,6 +252,45 @@ def test_corpus_folders_detect_as_their_dialect(corpus):
     assert len(ds) == 14 and {s.meta["dialect"] for s in ds} == {"rolabelimg"}
     empty = [s for s in ds if len(s.grasps) == 0]
     assert [s.id for s in empty] == ["1_130_60_0_10056"]
+
+
+def test_files_without_objects_do_not_decide_the_dialect(tmp_path):
+    """60 empty files sort first (more than the 50 files detect looks at), two with objects."""
+    for i in range(60):
+        write_xml(tmp_path, f"a{i:02d}.xml", [], dialect="rolabelimg")
+    for i in range(2):
+        write_xml(tmp_path, f"z{i}.xml", one_ro(5, 5, 2, 2, 0.1), dialect="rolabelimg")
+    assert (
+        labelimg2.sniff(tmp_path / "a00.xml") and labelimg2.dialect_of(tmp_path / "a00.xml") is None
+    )
+    assert converters.detect(tmp_path) == "rolabelimg"
+    ds = converters.read(tmp_path)
+    assert len(ds) == 62 and ds.n_grasps == 2 and ds.skips == []
+    assert {s.meta["dialect"] for s in ds} == {"rolabelimg"}
+    # only files without objects: nothing decides, both readers read them alike → labelimg2
+    for i in range(2):
+        (tmp_path / f"z{i}.xml").unlink()
+    assert converters.detect(tmp_path) == "labelimg2"
+    assert converters.read(tmp_path).n_grasps == 0
+
+
+def test_corpus_file_without_objects(corpus, tmp_path):
+    src = corpus / "rolabelimg/HIT-UAV-voc/Annotations/1_130_60_0_10056.xml"
+    assert b"<object" not in src.read_bytes()
+    assert converters.detect(corpus / "rolabelimg/HIT-UAV-voc") == "rolabelimg"
+    (tmp_path / src.name).write_bytes(src.read_bytes())  # a folder of just that file
+    assert converters.detect(tmp_path) == "labelimg2"  # nothing decides: no failure
+    ds = converters.read(tmp_path, "rolabelimg")
+    (s,) = ds.samples
+    assert len(s.grasps) == 0 and s.size == (640, 512) and s.meta["depth"] == 1
+    assert s.meta["dialect"] == "rolabelimg" and ds.skips == []
+    # validate: information, not an error (with its image beside it, nothing else to say)
+    cv2.imwrite(str(tmp_path / "1_130_60_0_10056.jpg"), np.zeros((512, 640), np.uint8))
+    r = CliRunner().invoke(main, ["validate", str(tmp_path), "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output)
+    assert doc["errors"] == doc["warnings"] == 0
+    assert [(p["level"], p["code"]) for p in doc["problems"]] == [("info", "no-grasps")]
 
 
 def test_corpus_metadata_of_demo3(corpus):
@@ -630,11 +670,97 @@ def test_images_placed_beside_the_xml_and_found_again(tmp_path):
             assert rep.images == (0 if mode == "none" else 1)
             assert (out / "pic.png").is_symlink() == (mode == "link")
             assert (out / "pic.png").exists() == (mode != "none")
-            s, _ = read_one(out / "s.xml")
+            # named after the image it is written with, as the tools look it up; else the id
+            xml = out / ("s.xml" if mode == "none" else "pic.xml")
+            assert sorted(p.name for p in out.glob("*.xml")) == [xml.name]
+            s, _ = read_one(xml)
             # size and depth from the PNG header (grayscale → depth 1, as the tools store it)
             assert s.size == (40, 30) and s.meta["depth"] == 1
             assert s.image == (out / "pic.png" if mode != "none" else None)
             assert s.meta["filename"] == ("pic.png" if d == "labelimg2" else "pic")
+
+
+def labelimg2_xml_for(image: Path) -> Path:
+    """LabelImg2's lookup (labelImg.py loadFile, a folder opened without another save dir):
+    ``os.path.splitext(filePath)[0] + '.xml'``."""
+    return Path(os.path.splitext(str(image))[0] + ".xml")
+
+
+def rolabelimg_xml_for(image: Path) -> Path:
+    """roLabelImg's lookup (roLabelImg.py loadFile, no save dir): ``filePath.split(".")[0] +
+    '.xml'``, of the absolute path (``os.path.abspath``: links are not followed)."""
+    return Path(os.path.abspath(image).split(".")[0] + ".xml")
+
+
+TOOL_LOOKUP = {"labelimg2": labelimg2_xml_for, "rolabelimg": rolabelimg_xml_for}
+TOOL_READ = {"labelimg2": labelimg2_tool_read, "rolabelimg": rolabelimg_tool_read}
+
+
+@pytest.mark.parametrize("dialect", ["labelimg2", "rolabelimg"])
+@pytest.mark.parametrize("mode", ["copy", "link"])
+def test_each_tool_finds_the_boxes_of_the_images_written(tmp_path, dialect, mode):
+    """Cornell-named samples (pcd0100 with pcd0100r.png), a second sample showing the same
+    image, one with an image name another sample's XML would take, one without an image, and
+    a dotted image name: each image written, looked up by the tool's own rule, finds the XML
+    holding exactly that sample's grasps."""
+    if "." in os.path.abspath(tmp_path):
+        pytest.skip("roLabelImg's lookup cuts the whole path at its first dot")
+    src = tmp_path / "src"
+    src.mkdir()
+    for n in ("pcd0100r.png", "pcd0101r.png", "x.y.png", "pcd0102.png"):
+        cv2.imwrite(str(src / n), np.zeros((48, 64, 3), np.uint8))
+    gs = {
+        k: GraspSet.from_params([10 + i, 20 + i], 30, 8, 4, 0.1 * i) for i, k in enumerate("abcdef")
+    }
+    ds = Dataset(
+        [
+            Sample("pcd0100", gs["a"], image=src / "pcd0100r.png"),
+            Sample("pcd0101", gs["b"], image=src / "pcd0101r.png"),
+            Sample("pcd0101-again", gs["c"], image=src / "pcd0101r.png"),  # the same image
+            Sample("pcd0102", gs["d"], size=(64, 48)),  # no image: pcd0102.xml, reserved
+            Sample("other", gs["e"], image=src / "pcd0102.png"),  # its XML name is taken
+            Sample("dotted", gs["f"], image=src / "x.y.png"),
+        ]
+    )
+    out = (tmp_path / "out").resolve()
+    rep = converters.write(ds, out, dialect, WriteOptions(images=mode))
+    images = sorted(p for p in out.iterdir() if p.suffix == ".png")
+    assert rep.files == 6 and rep.images == len(images) == 5
+    found = {}
+    for img in images:
+        xml = TOOL_LOOKUP[dialect](img)
+        assert xml.is_file(), f"{dialect} finds no annotation for {img.name}"
+        (s,), _ = converters.get(dialect).read_file(xml)
+        assert s.image == img  # and the XML names that very image
+        found[img.name] = s
+        # the tool's own reader draws the sample's polygons
+        shapes = TOOL_READ[dialect](xml)
+        assert len(shapes) == 2
+    by_grasps = {}
+    for name, s in found.items():
+        (k,) = [k for k, g in gs.items() if np.allclose(g.corners, s.grasps.corners, atol=1e-6)]
+        by_grasps[k] = name
+    assert by_grasps == {
+        "a": "pcd0100r.png",
+        "b": "pcd0101r.png",
+        "c": "pcd0101-again.png",
+        "e": "other.png",
+        "f": "x.y.png",
+    }
+    assert (out / "pcd0102.xml").is_file()  # the sample without an image keeps its id
+
+
+def test_without_images_the_xml_keeps_the_sample_id(tmp_path):
+    src = tmp_path / "pcd0100r.png"
+    cv2.imwrite(str(src), np.zeros((4, 4, 3), np.uint8))
+    ds = Dataset([Sample("pcd0100", GraspSet.from_params([2], 2, 1, 1, 0), image=src)])
+    for d in ("labelimg2", "rolabelimg"):
+        converters.write(ds, tmp_path / d, d, WriteOptions(images="none"))
+        assert [p.name for p in (tmp_path / d).iterdir()] == ["pcd0100.xml"]
+        assert read_one(tmp_path / d / "pcd0100.xml")[0].meta["filename"] in (
+            "pcd0100r.png",
+            "pcd0100r",
+        )
 
 
 def test_image_headers(tmp_path):
@@ -1074,7 +1200,8 @@ def test_two_images_of_one_name_do_not_overwrite_each_other(tmp_path):
     g = GraspSet.from_params([2], 2, 1, 1, 0)
     ds = Dataset([Sample(d, g, image=tmp_path / d / "rgb.png") for d in ("a", "b")])
     converters.write(ds, tmp_path / "o", "labelimg2")
-    a, _ = read_one(tmp_path / "o" / "a.xml")
+    # a's annotation is named after its image; b's image takes b's name, and so does its XML
+    a, _ = read_one(tmp_path / "o" / "rgb.xml")
     b, _ = read_one(tmp_path / "o" / "b.xml")
     assert a.image == tmp_path / "o" / "rgb.png" and b.image == tmp_path / "o" / "b.png"
     assert cv2.imread(str(b.image))[0, 0, 0] == ord("b")

@@ -652,6 +652,12 @@ def write(
     report = WriteReport()
     notes = _Notes()
     placed: dict[Path, Path] = {}
+    # Samples written without their image keep <id>.xml: reserve those names first.
+    taken = {
+        safe_join(out, f"{s.id}.xml")
+        for s in ds.samples
+        if s.image is None or opts.images == "none"
+    }
     for s in ds.samples:
         g_all = s.grasps
         keep = np.asarray(g_all.label, dtype=bool)
@@ -685,22 +691,13 @@ def write(
             a = np.rad2deg(a)
         as_bb = was_bb & _integer_boxes(p)
 
-        xml_path = safe_join(out, f"{s.id}.xml")
-        image_name = None
-        if s.image is not None:
-            src = Path(s.image)
-            image_name = src.name
+        xml_path, image_name = _names(s, out, opts.images != "none", dialect, placed, taken)
+        if image_name is not None:
             dst = xml_path.parent / image_name
-            if placed.get(dst, src) != src:
-                # Another sample's image has this name here: name this one after its XML.
-                image_name = xml_path.stem + src.suffix
-                dst = xml_path.parent / image_name
-                if placed.get(dst, src) != src:
-                    raise DataError(f"two images would be written as {dst.name}", src)
             if dst not in placed:
-                if place_file(src, dst, opts.images):
+                if place_file(Path(s.image), dst, opts.images):
                     report.images += 1
-                placed[dst] = src
+                placed[dst] = Path(s.image)
         text = _render(
             s,
             g,
@@ -736,6 +733,44 @@ def write(
             f"{notes.no_size} samples have no known image size: <width>/<height> written as 0"
         )
     return report
+
+
+def tool_stem(image_name: str, dialect: str) -> str:
+    """The name (without ``.xml``) under which ``dialect``'s tool looks for the annotation of
+    an image beside it: LabelImg2 cuts the extension (``os.path.splitext``), roLabelImg the
+    path at its first dot (``split(".")[0]``, of the whole path: folders must have none)."""
+    return image_name.split(".")[0] if dialect == "rolabelimg" else os.path.splitext(image_name)[0]
+
+
+def _names(
+    s: Sample, out: Path, place: bool, dialect: str, placed: dict[Path, Path], taken: set[Path]
+) -> tuple[Path, str | None]:
+    """(XML path, image name beside it) for one sample. With its image written, the XML is
+    named after that image so that the tool finds it (an image name another sample took, or
+    whose XML name is taken, falls back to the sample id: ``<id><ext>`` and its XML); else
+    ``<id>.xml``, with the image's name in ``<filename>``. Adds the XML path to ``taken``;
+    ``placed`` (image path → source) is the caller's."""
+    own = safe_join(out, f"{s.id}.xml")
+    if s.image is None:
+        return own, None
+    src = Path(s.image)
+    if not place:
+        name = src.name
+        if placed.get(own.parent / name, src) != src:
+            # Another sample's image has this name here: name this one after its XML.
+            name = own.stem + src.suffix
+            if placed.get(own.parent / name, src) != src:
+                raise DataError(f"two images would be written as {name}", src)
+        return own, name
+    for name in (src.name, own.stem + src.suffix):
+        stem = tool_stem(name, dialect)
+        xml = own.parent / f"{stem}.xml"
+        if stem and placed.get(own.parent / name, src) == src and xml not in taken:
+            taken.add(xml)
+            return xml, name
+    raise DataError(
+        f"two samples' annotations would be written as {xml.name} beside their images", src
+    )
 
 
 def _name_text(name) -> str:
