@@ -2,7 +2,8 @@
 
 Both dialects are read by one reader (auto-detected per file); ``labelimg2`` and ``rolabelimg``
 are thin modules over :func:`read_file` and :func:`write`. Parsing is lxml with entity
-expansion, DTD loading and network access off; any document that declares entities is refused.
+expansion, DTD loading and network access off, and a resolver that loads nothing; a DOCTYPE with
+an internal or external subset and XInclude are refused (see :func:`parse`).
 
 Reading: ``<robndbox>`` (cx, cy, w, h, angle α) → corners with the tools' own formula
 (DESIGN §2 with θ = α), built from α itself so the facing (α in [0, 2π)) stays in the corners;
