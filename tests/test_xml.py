@@ -668,16 +668,17 @@ def test_images_placed_beside_the_xml_and_found_again(tmp_path):
             out = tmp_path / mode / d
             rep = converters.write(ds, out, d, WriteOptions(images=mode))
             assert rep.images == (0 if mode == "none" else 1)
-            assert (out / "pic.png").is_symlink() == (mode == "link")
-            assert (out / "pic.png").exists() == (mode != "none")
-            # named after the image it is written with, as the tools look it up; else the id
-            xml = out / ("s.xml" if mode == "none" else "pic.xml")
+            # the image is written as <id><ext> beside <id>.xml, as the tools look it up
+            assert (out / "s.png").is_symlink() == (mode == "link")
+            assert (out / "s.png").exists() == (mode != "none")
+            xml = out / "s.xml"
             assert sorted(p.name for p in out.glob("*.xml")) == [xml.name]
             s, _ = read_one(xml)
             # size and depth from the PNG header (grayscale → depth 1, as the tools store it)
             assert s.size == (40, 30) and s.meta["depth"] == 1
-            assert s.image == (out / "pic.png" if mode != "none" else None)
-            assert s.meta["filename"] == ("pic.png" if d == "labelimg2" else "pic")
+            assert s.image == (out / "s.png" if mode != "none" else None)
+            name = "s.png" if mode != "none" else "pic.png"
+            assert s.meta["filename"] == (name if d == "labelimg2" else name[:-4])
 
 
 def labelimg2_xml_for(image: Path) -> Path:
@@ -700,17 +701,17 @@ TOOL_READ = {"labelimg2": labelimg2_tool_read, "rolabelimg": rolabelimg_tool_rea
 @pytest.mark.parametrize("mode", ["copy", "link"])
 def test_each_tool_finds_the_boxes_of_the_images_written(tmp_path, dialect, mode):
     """Cornell-named samples (pcd0100 with pcd0100r.png), a second sample showing the same
-    image, one with an image name another sample's XML would take, one without an image, and
-    a dotted image name: each image written, looked up by the tool's own rule, finds the XML
+    image, one with an image name another sample's XML would take, one without an image, a
+    dotted image name, and a dotted sample id (which roLabelImg's rule would cut): each image written, looked up by the tool's own rule, finds the XML
     holding exactly that sample's grasps."""
     if "." in os.path.abspath(tmp_path):
         pytest.skip("roLabelImg's lookup cuts the whole path at its first dot")
     src = tmp_path / "src"
     src.mkdir()
-    for n in ("pcd0100r.png", "pcd0101r.png", "x.y.png", "pcd0102.png"):
+    for n in ("pcd0100r.png", "pcd0101r.png", "x.y.png", "pcd0102.png", "v.png"):
         cv2.imwrite(str(src / n), np.zeros((48, 64, 3), np.uint8))
     gs = {
-        k: GraspSet.from_params([10 + i, 20 + i], 30, 8, 4, 0.1 * i) for i, k in enumerate("abcdef")
+        k: GraspSet.from_params([10 + i, 20 + i], 30, 8, 4, 0.1 * i) for i, k in enumerate("abcdefg")
     }
     ds = Dataset(
         [
@@ -720,12 +721,13 @@ def test_each_tool_finds_the_boxes_of_the_images_written(tmp_path, dialect, mode
             Sample("pcd0102", gs["d"], size=(64, 48)),  # no image: pcd0102.xml, reserved
             Sample("other", gs["e"], image=src / "pcd0102.png"),  # its XML name is taken
             Sample("dotted", gs["f"], image=src / "x.y.png"),
+            Sample("v1.2", gs["g"], image=src / "v.png"),
         ]
     )
     out = (tmp_path / "out").resolve()
     rep = converters.write(ds, out, dialect, WriteOptions(images=mode))
     images = sorted(p for p in out.iterdir() if p.suffix == ".png")
-    assert rep.files == 6 and rep.images == len(images) == 5
+    assert rep.files == 7 and rep.images == len(images) == 6
     found = {}
     for img in images:
         xml = TOOL_LOOKUP[dialect](img)
@@ -740,13 +742,20 @@ def test_each_tool_finds_the_boxes_of_the_images_written(tmp_path, dialect, mode
     for name, s in found.items():
         (k,) = [k for k, g in gs.items() if np.allclose(g.corners, s.grasps.corners, atol=1e-6)]
         by_grasps[k] = name
+    # Each image is written as <sample id><ext>, so the id read back is the id written.
     assert by_grasps == {
-        "a": "pcd0100r.png",
-        "b": "pcd0101r.png",
+        "a": "pcd0100.png",
+        "b": "pcd0101.png",
         "c": "pcd0101-again.png",
         "e": "other.png",
-        "f": "x.y.png",
+        "f": "dotted.png",
+        "g": "v1.2.png",
     }
+    # roLabelImg looks for v1.xml beside v1.2.png: that sample's id comes back as v1.
+    dotted_id = "v1" if dialect == "rolabelimg" else "v1.2"
+    assert sorted(s.id for s in found.values()) == sorted(
+        ["pcd0100", "pcd0101", "pcd0101-again", "other", "dotted", dotted_id]
+    )
     assert (out / "pcd0102.xml").is_file()  # the sample without an image keeps its id
 
 
@@ -1200,10 +1209,10 @@ def test_two_images_of_one_name_do_not_overwrite_each_other(tmp_path):
     g = GraspSet.from_params([2], 2, 1, 1, 0)
     ds = Dataset([Sample(d, g, image=tmp_path / d / "rgb.png") for d in ("a", "b")])
     converters.write(ds, tmp_path / "o", "labelimg2")
-    # a's annotation is named after its image; b's image takes b's name, and so does its XML
-    a, _ = read_one(tmp_path / "o" / "rgb.xml")
+    # each image takes its sample's name, and so does its XML
+    a, _ = read_one(tmp_path / "o" / "a.xml")
     b, _ = read_one(tmp_path / "o" / "b.xml")
-    assert a.image == tmp_path / "o" / "rgb.png" and b.image == tmp_path / "o" / "b.png"
+    assert a.image == tmp_path / "o" / "a.png" and b.image == tmp_path / "o" / "b.png"
     assert cv2.imread(str(b.image))[0, 0, 0] == ord("b")
     assert cv2.imread(str(a.image))[0, 0, 0] == ord("a")
 

@@ -746,11 +746,12 @@ def tool_stem(image_name: str, dialect: str) -> str:
 def _names(
     s: Sample, out: Path, place: bool, dialect: str, placed: dict[Path, Path], taken: set[Path]
 ) -> tuple[Path, str | None]:
-    """(XML path, image name beside it) for one sample. With its image written, the XML is
-    named after that image so that the tool finds it (an image name another sample took, or
-    whose XML name is taken, falls back to the sample id: ``<id><ext>`` and its XML); else
-    ``<id>.xml``, with the image's name in ``<filename>``. Adds the XML path to ``taken``;
-    ``placed`` (image path → source) is the caller's."""
+    """(XML path, image name beside it) for one sample. With its image written, the image is
+    named after the sample, ``<id><ext>``, and the XML ``<id>.xml``, so that the tool finds it
+    and the sample id survives a round trip (an id the tool's rule would cut, such as a dotted
+    one for roLabelImg, falls back to the image's own name); else ``<id>.xml``, with the
+    image's name in ``<filename>``. Adds the XML path to ``taken``; ``placed`` (image path →
+    source) is the caller's."""
     own = safe_join(out, f"{s.id}.xml")
     if s.image is None:
         return own, None
@@ -763,7 +764,7 @@ def _names(
             if placed.get(own.parent / name, src) != src:
                 raise DataError(f"two images would be written as {name}", src)
         return own, name
-    for name in (src.name, own.stem + src.suffix):
+    for name in (own.stem + src.suffix, src.name):
         stem = tool_stem(name, dialect)
         xml = own.parent / f"{stem}.xml"
         if stem and placed.get(own.parent / name, src) == src and xml not in taken:
