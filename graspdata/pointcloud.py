@@ -238,3 +238,23 @@ def find_clouds(src: Path) -> list[Path]:
     from .converters.base import walk_files
 
     return [p for p in walk_files(Path(src), "pcd*.txt") if CLOUD_NAME.match(p.name)]
+
+
+def encode_pcd(xyz: np.ndarray, rgb: np.ndarray, index: np.ndarray) -> bytes:
+    """ASCII PCD v0.7 bytes in Cornell's layout: fields ``x y z rgb index``, one point a line,
+    (N, 3) ``xyz`` written to 0.1 (Cornell's millimetres), (N, 3) uint8 ``rgb`` packed into a
+    float32 as PCL stores it, ``index`` the pixel (row · width + col)."""
+    xyz = np.asarray(xyz, np.float64).reshape(-1, 3)
+    c = np.asarray(rgb, np.uint8).reshape(-1, 3).astype(np.uint32)
+    packed = ((c[:, 0] << 16) | (c[:, 1] << 8) | c[:, 2]).view(np.float32)
+    n = len(xyz)
+    head = (
+        "# .PCD v.7 - Point Cloud Data file format\nFIELDS x y z rgb index\nSIZE 4 4 4 4 4\n"
+        f"TYPE F F F F U\nCOUNT 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
+        f"POINTS {n}\nDATA ascii\n"
+    )
+    rows = (
+        f"{a:.1f} {b:.1f} {z:.1f} {p:.9g} {int(i)}\n"
+        for (a, b, z), p, i in zip(xyz, packed.tolist(), np.asarray(index).reshape(-1))
+    )
+    return (head + "".join(rows)).encode("ascii")

@@ -23,7 +23,7 @@ import numpy as np
 
 from .dataset import Dataset, Sample
 from .errors import UsageError
-from .pointcloud import encode_tiff_float
+from .pointcloud import encode_pcd, encode_tiff_float
 from .schema import GraspSet, corners_from_params
 
 SHAPES = ("bar", "box", "disc", "lshape")
@@ -364,6 +364,19 @@ def encode_png(rgb: np.ndarray, level: int | None = None) -> bytes:
     return buf.tobytes()
 
 
+def scene_cloud(depth: np.ndarray, image: np.ndarray) -> bytes:
+    """A Cornell-style point cloud (ASCII PCD, millimetres) of a scene: one point per pixel on
+    its camera ray (pinhole, focal 525 px per 640 px of width, centred) at range ``depth``, so
+    ``graspdata cornell depth`` gives the depth back (to 0.1 mm)."""
+    h, w = depth.shape
+    f = 525.0 * w / 640
+    rows, cols = np.mgrid[0:h, 0:w]
+    ray = np.stack([(cols - (w - 1) / 2) / f, (rows - (h - 1) / 2) / f, np.ones((h, w))], -1)
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    xyz = ray * (np.asarray(depth, np.float64) * 1000.0)[..., None]
+    return encode_pcd(xyz.reshape(-1, 3), image.reshape(-1, 3), np.arange(h * w))
+
+
 def synth_dataset(
     folder: Path,
     n: int,
@@ -374,19 +387,23 @@ def synth_dataset(
     masks: bool = False,
     png_level: int | None = None,
     progress=None,
+    clouds: bool = False,
     **kwargs,
 ) -> Dataset:
-    """Write ``n`` scenes' images (``<id>.png``, ``<id>d.tiff``, ``<id>_mask.png``) into
-    ``folder`` and return the Dataset that describes them (format "synth", no annotation
-    files: write it with :func:`graspdata.converters.write`). ``progress(i)`` is called after
-    each scene. Other keywords go to :func:`make_scene`."""
+    """Write ``n`` scenes' images (``<id>.png``, ``<id>d.tiff``, ``<id>_mask.png``; with
+    ``clouds`` the point cloud ``<id>.txt``, see :func:`scene_cloud`) into ``folder`` and return
+    the Dataset that describes them (format "synth", no annotation files: write it with
+    :func:`graspdata.converters.write`). ``progress(i)`` is called after each scene. Other
+    keywords go to :func:`make_scene`."""
     from .outputs import atomic_write_bytes
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     ds = Dataset(format="synth", root=folder)
     for i in range(n):
-        sc = make_scene(scene_rng(seed, i), size=size, negatives=negatives, depth=depth, **kwargs)
+        sc = make_scene(
+            scene_rng(seed, i), size=size, negatives=negatives, depth=depth or clouds, **kwargs
+        )
         sid = sample_id(i)
         img = folder / f"{sid}.png"
         atomic_write_bytes(img, encode_png(sc.image, png_level))
@@ -397,6 +414,8 @@ def synth_dataset(
         if masks:
             mpath = folder / f"{sid}_mask.png"
             atomic_write_bytes(mpath, encode_png(sc.labels, png_level))
+        if clouds:
+            atomic_write_bytes(folder / f"{sid}.txt", scene_cloud(sc.depth, sc.image))
         meta = {"synth": {"seed": seed, "index": i, "objects": [o.kind for o in sc.objects]}}
         ds.samples.append(Sample(sid, sc.grasps, img, dpath, mpath, None, sc.size, meta))
         if progress is not None:

@@ -229,3 +229,26 @@ def test_negatives_add_grasps_to_the_same_scenes():
         assert np.array_equal(a.image, b.image)
         assert not (~a.grasps.label).any() and (~b.grasps.label).any()
         np.testing.assert_array_equal(b.grasps.corners[b.grasps.label], a.grasps.corners)
+
+
+def test_clouds_give_back_the_depth_through_cornell_depth(tmp_path):
+    # The cloud of a scene, turned into depth by `graspdata cornell depth` (GG-CNN's ‖xyz‖/1000),
+    # is the scene's own --depth TIFF, to the cloud's 0.1 mm; its colours are the image's.
+    run = CliRunner().invoke
+    common = ["--n", "2", "--seed", "5", "--size", "48x40", "-q"]
+    assert run(main, ["synth", str(tmp_path / "c"), "--clouds", *common]).exit_code == 0
+    assert run(main, ["synth", str(tmp_path / "d"), "--depth", *common]).exit_code == 0
+    r = run(main, ["cornell", "depth", str(tmp_path / "c"), "--size", "48x40", "-q"])
+    assert r.exit_code == 0, r.output
+    for sid in ("pcd0000", "pcd0001"):
+        got = cv2.imread(str(tmp_path / "c" / f"{sid}d.tiff"), cv2.IMREAD_UNCHANGED)
+        want = cv2.imread(str(tmp_path / "d" / f"{sid}d.tiff"), cv2.IMREAD_UNCHANGED)
+        assert got.shape == (40, 48)
+        np.testing.assert_allclose(got, want, atol=1e-4)
+        lines = (tmp_path / "c" / f"{sid}.txt").read_text().splitlines()
+        row, col = 7, 30  # the point of pixel (row 7, col 30) is line 10 + 7·48 + 30
+        x, y, z, rgb, index = lines[10 + row * 48 + col].split()
+        assert int(index) == row * 48 + col
+        packed = int(np.float32(rgb).view(np.uint32))
+        img = cv2.imread(str(tmp_path / "c" / f"{sid}r.png"))[..., ::-1]
+        assert [packed >> 16 & 255, packed >> 8 & 255, packed & 255] == img[row, col].tolist()

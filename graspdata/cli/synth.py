@@ -89,6 +89,11 @@ def _place_extras(ds, stage: Path, fmt: str) -> str:
 )
 @click.option("--masks", is_flag=True, help="Write an object-label mask PNG per scene.")
 @click.option(
+    "--clouds",
+    is_flag=True,
+    help="Write a Cornell-style ASCII point cloud OUT/pcdNNNN.txt per scene (millimetres).",
+)
+@click.option(
     "--objects",
     "objects",
     default="2-4",
@@ -127,6 +132,7 @@ def synth(
     negatives: bool,
     depth: bool,
     masks: bool,
+    clouds: bool,
     objects: str,
     shapes: str,
     noise: float,
@@ -172,10 +178,13 @@ def synth(
                 objects=rng_objects,
                 shapes=shape_list,
                 noise=noise,
+                clouds=clouds,
             )
             rep = converters.write(ds, stage, fmt, WriteOptions(images="copy"))
             if fmt not in _KEEPS_DEPTH and (depth or masks):
                 rep.notes.append(_place_extras(ds, stage, fmt))
+            for s in ds.samples if clouds else ():
+                shutil.copyfile(tmp / out.name / f"{s.id}.txt", safe_join(stage, f"{s.id}.txt"))
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
     g = ds.grasps()
