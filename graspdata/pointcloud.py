@@ -253,8 +253,9 @@ def encode_pcd(xyz: np.ndarray, rgb: np.ndarray, index: np.ndarray) -> bytes:
         f"TYPE F F F F U\nCOUNT 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
         f"POINTS {n}\nDATA ascii\n"
     )
+    index = np.asarray(index).reshape(-1)
     rows = (
         f"{a:.1f} {b:.1f} {z:.1f} {p:.9g} {int(i)}\n"
-        for (a, b, z), p, i in zip(xyz, packed.tolist(), np.asarray(index).reshape(-1))
+        for (a, b, z), p, i in zip(xyz, packed.tolist(), index, strict=True)
     )
     return (head + "".join(rows)).encode("ascii")
