@@ -1,6 +1,6 @@
 """Benchmark: the whole `graspdata convert` command, and reading a Cornell-sized dataset.
 
-Targets (issue 2): 10,000 LabelImg2 files of ~10 grasps → Cornell with --images none at
+Targets: 10,000 LabelImg2 files of ~10 grasps → Cornell with --images none at
 ≥ 2,000 files/s for the whole command; reading 885 Cornell samples (~8,000 rectangles)
 in ≤ 0.5 s. Run: `python bench/bench_convert.py [--files N]`.
 """

@@ -1,7 +1,7 @@
 """Speed of the rectangle metric: exact and raster IoU, pairwise IoU, and scoring a Cornell-sized
 test split. Prints its figures; run with `python bench/bench_score.py [--quick]`.
 
-Targets (issue 3): exact IoU ≥ 150,000 pairs/s element-wise; a Cornell-sized split (180 images,
+Targets: exact IoU ≥ 150,000 pairs/s element-wise; a Cornell-sized split (180 images,
 ~9 ground truths each, 100 predictions per image, top-k = all) scored in < 2 s.
 """
 

@@ -1,6 +1,6 @@
 """The grasp schema: five parameters (x, y, w, h, theta) and the four corners they come from.
 
-Conventions (DESIGN §2): x right, y down, pixels of the source image. ``w`` is the length of the
+Conventions (docs/conventions.md §1): x right, y down, pixels of the source image. ``w`` is the length of the
 first edge p0→p1 (the gripper opening), ``h`` the length of p1→p2 (the jaw size), ``theta`` the
 direction of p0→p1 in [0, π), increasing from +x towards +y (clockwise on screen).
 """
@@ -26,7 +26,7 @@ def wrap_pi(theta: np.ndarray | float) -> np.ndarray:
 def corners_from_params(
     x: np.ndarray, y: np.ndarray, w: np.ndarray, h: np.ndarray, theta: np.ndarray
 ) -> np.ndarray:
-    """(N,) parameter arrays → (N, 4, 2) corners p0..p3 (DESIGN §2 formula)."""
+    """(N,) parameter arrays → (N, 4, 2) corners p0..p3 (docs/conventions.md §1)."""
     x, y, w, h, theta = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta))
     u = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * (w / 2)[:, None]
     v = np.stack([-np.sin(theta), np.cos(theta)], axis=-1) * (h / 2)[:, None]

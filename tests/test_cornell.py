@@ -1,5 +1,5 @@
 """The Cornell reader and writer against hand-counted corpus files, hand-computed corners, the
-GG-CNN loader's own reading (re-implemented here from DESIGN §3) and round-trip properties."""
+GG-CNN loader's own reading (re-implemented here from its code) and round-trip properties."""
 
 from __future__ import annotations
 
@@ -626,7 +626,7 @@ def test_cornell_naming_link_reencodes_what_it_must(mixed_sources, tmp_path):
 
 
 def ggcnn_read(root: Path) -> dict[str, list[list[list[int]]]]:
-    """The GG-CNN / GR-ConvNet Cornell loader as DESIGN §3 describes it: glob
+    """The GG-CNN / GR-ConvNet Cornell loader, as its code reads: glob
     ROOT/*/pcd*cpos.txt (one folder down), read 4 lines at a time, each line "x y" becoming
     [round(y), round(x)]; a group that fails to parse is dropped."""
     out = {}

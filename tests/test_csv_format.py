@@ -130,7 +130,7 @@ def test_params_only_hand_computed_corners(tmp_path):
     f.write_text(f"sample,x,y,w,h,theta\nq,10,20,8,4,{math.pi / 2!r}\nq,0,0,2,2,0\n")
     (s,) = read(f).samples
     # θ = π/2: u = (0, 1), v = (-1, 0); p0 = c - 4u - 2v = (10 + 2, 20 - 4) = (12, 16),
-    # p1 = (12, 24), p2 = (8, 24), p3 = (8, 16) (DESIGN §2).
+    # p1 = (12, 24), p2 = (8, 24), p3 = (8, 16) (docs/conventions.md §1).
     np.testing.assert_allclose(
         s.grasps.corners[0], [[12, 16], [12, 24], [8, 24], [8, 16]], atol=1e-12
     )

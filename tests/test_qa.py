@@ -27,7 +27,7 @@ def _png(path: Path, w: int, h: int) -> None:
     cv2.imwrite(str(path), np.zeros((h, w, 3), np.uint8))
 
 
-# Hand-made Cornell set. Parameters by the first-edge rule (DESIGN §2):
+# Hand-made Cornell set. Parameters by the first-edge rule (docs/conventions.md §1):
 A = [(10, 10), (30, 10), (30, 20), (10, 20)]  # w 20, h 10, θ 0, centre (20, 15)
 B = [(0, 0), (10, 0), (12, 4), (2, 4)]  # parallelogram: w 10, h √20 ≈ 4.4721, θ 0
 C = [(50, 10), (50, 40), (45, 40), (45, 10)]  # negative: w 30, h 5, θ π/2

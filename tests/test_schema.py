@@ -1,4 +1,4 @@
-"""The five-parameter schema against DESIGN §2's formulas, computed by hand."""
+"""The five-parameter schema against the formulas of docs/conventions.md §1, computed by hand."""
 
 import numpy as np
 import pytest

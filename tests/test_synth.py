@@ -35,7 +35,7 @@ def _labels_at(labels: np.ndarray, pts: np.ndarray) -> np.ndarray:
 
 
 def _jaw_points(corners: np.ndarray) -> np.ndarray:
-    # Jaws are the two h edges: p1→p2 and p3→p0 (DESIGN §2).
+    # Jaws are the two h edges: p1→p2 and p3→p0 (docs/conventions.md §1).
     return np.concatenate([_samples(corners[1], corners[2]), _samples(corners[3], corners[0])])
 
 

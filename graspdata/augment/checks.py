@@ -2,7 +2,7 @@
 
 A pipeline is accepted when every geometric step is a similarity (rotation, uniform scale,
 translation, flips, crops, pads) that moves keypoints, and every other step only changes pixel
-values in place. What is refused and why was measured on albumentations 2.0.8 (DESIGN §5). The
+values in place. What is refused and why was measured on albumentations 2.0.8 (docs/augment.md). The
 static rules cannot see every case (e.g. ``Resize`` to another aspect ratio depends on the
 image), so the augmenter also checks each result at run time (:func:`similarity_error`).
 """

@@ -36,7 +36,7 @@ def _range(name: str, lo: float, hi: float, low_bound: float | None = None) -> N
 
 @dataclass(frozen=True)
 class DefaultPipeline:
-    """The paper's augmentation (DESIGN §5), every range an option.
+    """The paper's augmentation (docs/conventions.md §5), every range an option.
 
     1. ``CenterCrop`` to ``crop`` = (width, height); None: the centred square of the shorter
        side (a choice: the paper does not give its crop size). Smaller images are padded.

@@ -5,7 +5,7 @@ are thin modules over :func:`read_file` and :func:`write`. Parsing is lxml with 
 expansion, DTD loading and network access off; any document that declares entities is refused.
 
 Reading: ``<robndbox>`` (cx, cy, w, h, angle α) → corners with the tools' own formula
-(DESIGN §2 with θ = α), built from α itself so the facing (α in [0, 2π)) stays in the corners;
+(docs/conventions.md §1 with θ = α), built from α itself so the facing (α in [0, 2π)) stays in the corners;
 θ = α mod π. ``<bndbox>`` → a θ = 0 grasp with corners (xmin, ymin), (xmax, ymin), (xmax, ymax),
 (xmin, ymax). An object with both is read from ``<robndbox>``.
 
@@ -422,7 +422,7 @@ def _check_rows(arr, bb, lines, objects, deg: bool, path: Path, skips: list[Skip
     return ok
 
 
-# Corner signs along u (w/2) and v (h/2) for p0..p3: DESIGN §2, the tools' own formula.
+# Corner signs along u (w/2) and v (h/2) for p0..p3: docs/conventions.md §1, the tools' own formula.
 _SU = np.array([-1.0, 1.0, 1.0, -1.0])
 _SV = np.array([-1.0, -1.0, 1.0, 1.0])
 

@@ -1,4 +1,4 @@
-"""The training loss L = L_k + μ_off·L_off + μ_size·L_size + μ_θ·L_θ (DESIGN §6).
+"""The training loss L = L_k + μ_off·L_off + μ_size·L_size + μ_θ·L_θ (docs/conventions.md §6).
 
 L_k is CenterNet's penalty-reduced focal loss (α = 2, β = 4) computed from the logits with
 ``logsigmoid`` (never from a clamped sigmoid: that saturates and freezes at ≈ 9.21). The
