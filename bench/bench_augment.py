@@ -2,7 +2,7 @@
 (one process, and two worker processes), then `graspdata augment` end to end on PNG files,
 with the share of time spent decoding and encoding.
 
-Images are real Jacquard scenes (the conformance corpus beside the checkout) cropped to 4:3 and resized to 640×480;
+Images are real Jacquard scenes (conformance corpus) cropped to 4:3 and resized to 640×480;
 grasps are 10 of each scene's own, scaled alike. Run: `python bench/bench_augment.py [--quick]`.
 Prints figures; asserts nothing (speed is measured here, never in tests).
 """

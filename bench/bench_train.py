@@ -5,7 +5,7 @@
    --minutes of wall time (validation included). Prints elapsed time, loss and held-out
    rectangle-metric accuracy (and the strict IoU > 0.5 / 15° one) at every evaluation, then
    when the run first passed 90 / 95 / 99 %.
-2. Real: the Jacquard sample scenes of the conformance corpus beside the checkout (scenes 0–1 of each object
+2. Real: the conformance corpus' Jacquard sample scenes (scenes 0–1 of each object
    train, scene 2 validates), letterboxed 1024 → --jacquard-size, with augmentation.
 
     python bench/bench_train.py [--minutes 20] [--encodings sincos,theta] [--skip-jacquard]

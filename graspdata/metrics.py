@@ -13,8 +13,8 @@ Rectangles are (N, 4, 2) corner arrays, (x, y) = (column, row) in pixels, or Gra
   point within ``RASTER_TOL`` (1e-9 px) of an edge counts as on it, so rounding in cos/sin does
   not flip it; scikit-image decides such points by its own rounding.
 
-The match rule (docs/conventions.md §4): a predicted grasp is correct when some positive ground truth has an
-angle difference (mod π) ≤ ``angle`` (inclusive, ``ANGLE_TOL`` of slack for values given in
+Match rule (docs/conventions.md §4): a predicted grasp is correct when a positive ground truth has
+an angle difference (mod π) ≤ ``angle`` (inclusive, ``ANGLE_TOL`` of slack for values given in
 radians) and IoU > ``iou`` (strict).
 """
 

@@ -1,6 +1,6 @@
 """The grasp schema: five parameters (x, y, w, h, theta) and the four corners they come from.
 
-Conventions (docs/conventions.md §1): x right, y down, pixels of the source image. ``w`` is the length of the
+See docs/conventions.md §1: x right, y down, pixels of the source image. ``w`` is the length of the
 first edge p0→p1 (the gripper opening), ``h`` the length of p1→p2 (the jaw size), ``theta`` the
 direction of p0→p1 in [0, π), increasing from +x towards +y (clockwise on screen).
 """

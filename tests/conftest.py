@@ -13,7 +13,7 @@ SAMPLE_DATA = REPO / "sample_data"
 
 @pytest.fixture
 def corpus() -> Path:
-    """The conformance corpus beside the checkout (present in CI); skips, saying why, where absent."""
+    """The conformance corpus beside the checkout (in CI); skips, saying why, where absent."""
     if not CORPUS.is_dir():
         pytest.skip(f"conformance corpus not found at {CORPUS}")
     return CORPUS

@@ -34,7 +34,7 @@ NUMBER = re.compile(r"^-?\d+\.\d{1,10}$")  # robndbox values: plain decimal, alw
 INT = re.compile(r"^-?\d+$")
 
 
-# -- helpers: what the tools themselves do (read from their code), written independently of graspdata ------
+# -- helpers: what the tools themselves do (from their code), written independently of graspdata ---
 def rotate_point(xc, yc, xp, yp, theta):
     """Both tools' ``rotatePoint`` (pascal_voc_io.py); they call it with -angle."""
     xoff, yoff = xp - xc, yp - yc

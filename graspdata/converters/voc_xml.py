@@ -5,7 +5,7 @@ are thin modules over :func:`read_file` and :func:`write`. Parsing is lxml with 
 expansion, DTD loading and network access off; any document that declares entities is refused.
 
 Reading: ``<robndbox>`` (cx, cy, w, h, angle α) → corners with the tools' own formula
-(docs/conventions.md §1 with θ = α), built from α itself so the facing (α in [0, 2π)) stays in the corners;
+(docs/conventions.md §1, θ = α), built from α itself so the facing (α in [0, 2π)) stays;
 θ = α mod π. ``<bndbox>`` → a θ = 0 grasp with corners (xmin, ymin), (xmax, ymin), (xmax, ymax),
 (xmin, ymax). An object with both is read from ``<robndbox>``.
 

@@ -1,6 +1,6 @@
 """The four prediction heads (3×3 conv, ReLU, 1×1 conv) on the decoder's 64-channel map.
 
-Initialisation matters (docs/conventions.md §6): with a default init on the last layer the heatmap starts
+Init matters (docs/conventions.md §6): with a default init on the last layer the heatmap starts
 saturated, ``clamp(sigmoid, 1e-4)`` has zero gradient there and the loss freezes at
 −ln 1e-4 ≈ 9.21. Every head's last layer starts at std 0.001, bias 0; the heatmap bias starts at
 −2.19 (sigmoid ≈ 0.1, the CenterNet prior).
