@@ -5,8 +5,9 @@ only the lines starting with ``$ `` are commands). The blocks of one page run in
 one temporary folder per page that holds a copy of ``sample_data/`` (so the commands read it,
 and may write anything, without touching the checkout), with the running interpreter's bin
 folder first on PATH (this environment's ``graspdata``, ``python`` and ``torchrun``) and the
-checkout first on PYTHONPATH. Each block runs with ``bash -e -o pipefail``: every command in it
-must exit 0.
+checkout first on PYTHONPATH, and ``OMP_NUM_THREADS=1`` (torch's threads spin against each other
+on a busy machine: one thread costs a third of the CPU time there). Each block runs with
+``bash -e -o pipefail``: every command in it must exit 0.
 
 To keep a block from running, put this line right before its opening fence:
 
@@ -149,6 +150,7 @@ def _env() -> dict[str, str]:
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH")]))
     env["NO_ALBUMENTATIONS_UPDATE"] = "1"
+    env["OMP_NUM_THREADS"] = "1"
     return env
 
 
