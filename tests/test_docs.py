@@ -140,7 +140,7 @@ def test_relative_links_and_anchors_resolve():
 
 
 @pytest.fixture(scope="session")
-def page_dirs(tmp_path_factory) -> dict:
+def page_dirs() -> dict:
     """Per page: its working folder and how many of its blocks have run there."""
     return {}
 
