@@ -10,7 +10,7 @@ import click
 from .. import converters
 from ..errors import UsageError
 from ..outputs import check_src_dst
-from .common import echo_json, handle_errors, jobs_option, json_option
+from .common import echo_json, handle_errors, jobs_option, json_option, read_options
 
 _FORMATS = click.Choice(list(converters.FORMATS))
 _DEFAULT_ONLY = (
@@ -112,6 +112,7 @@ def _crop(value: str | None) -> tuple[int, int] | None:
     default=None,
     help="Progress bar on stderr [default: when stderr is a terminal].",
 )
+@read_options
 @jobs_option
 @json_option
 @handle_errors
@@ -127,6 +128,7 @@ def augment(
     progress: bool | None,
     jobs: int,
     as_json: bool,
+    read_opts: converters.ReadOptions,
     **default_opts,
 ) -> None:
     """Write COPIES augmented copies of every sample of SRC into DST.
@@ -153,7 +155,7 @@ def augment(
         pipeline = DefaultPipeline(**given)
 
     start_workers_early(jobs)
-    ds = converters.read(src, src_fmt, jobs=jobs)
+    ds = converters.read(src, src_fmt, read_opts, jobs=jobs)
     show = sys.stderr.isatty() if progress is None else progress
     bar = None
     if show and len(ds) > 1:

@@ -6,6 +6,7 @@ import functools
 import json
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import click
@@ -51,18 +52,38 @@ strict_option = click.option(
 )
 
 
+def outside_hint(skips) -> str | None:
+    """The CLI's hint for skips of images outside the dataset folder, or None."""
+    from ..converters.images import OUTSIDE
+
+    if any(OUTSIDE in s.reason for s in skips):
+        return "hint: --allow-outside-images reads them, --images-dir DIR allows one more folder"
+    return None
+
+
 def read_options(fn: Callable) -> Callable:
     """The reading options of every command that reads a dataset; the command receives them
     as one ``read_opts`` (a :class:`~graspdata.converters.base.ReadOptions`)."""
     from ..converters.base import ReadOptions
 
     @functools.wraps(fn)
-    def wrapper(*args, angle_unit, opening_edge, bndbox, cornell_edge, **kwargs):
+    def wrapper(
+        *args,
+        angle_unit,
+        opening_edge,
+        bndbox,
+        cornell_edge,
+        images_dir,
+        allow_outside_images,
+        **kwargs,
+    ):
         ro = ReadOptions(
             angle_unit=angle_unit,
             opening_edge=opening_edge,
             bndbox=bndbox,
             cornell_edge=cornell_edge,
+            images_dir=images_dir,
+            allow_outside_images=allow_outside_images,
         )
         return fn(*args, read_opts=ro, **kwargs)
 
@@ -95,6 +116,18 @@ def read_options(fn: Callable) -> Callable:
             show_default=True,
             help="Cornell: first edge = gripper opening (GG-CNN, GR-ConvNet), or the Cornell "
             "readme's literal reading (first edge = a jaw plate).",
+        ),
+        click.option(
+            "--images-dir",
+            type=click.Path(exists=True, file_okay=False, path_type=Path),
+            help="Also look for images (and depth, mask) in DIR, after the usual places "
+            "(docs/images.md).",
+        ),
+        click.option(
+            "--allow-outside-images",
+            is_flag=True,
+            help="Read images that lie (or whose symlinks point) outside the dataset folder "
+            "and --images-dir.",
         ),
     ]
     for option in reversed(options):

@@ -14,6 +14,7 @@ from .common import (
     handle_errors,
     jobs_option,
     json_option,
+    outside_hint,
     read_options,
     strict_option,
 )
@@ -122,7 +123,7 @@ def convert(
         if strict and rep.skips:
             _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json, written=False)
             raise DataError(
-                f"{sum(s.count for s in rep.skips)} grasp(s) not writable as {dst_fmt} with "
+                f"{sum(s.count for s in rep.skips)} record(s) not written as {dst_fmt} with "
                 "--strict; nothing written",
                 src,
             )
@@ -168,6 +169,9 @@ def _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json: bool, written: bool) -
         for s in skips:
             n = f" ({s.count} grasps)" if s.count != 1 else ""
             click.echo(f"  {s}{n}")
+        hint = outside_hint(skips)
+        if hint:
+            click.echo(hint)
     for note in out["notes"]:
         click.echo(f"note: {note}")
     click.echo(f"wrote {dst}" if written else "nothing written")

@@ -11,7 +11,15 @@ import click
 from .. import converters
 from ..converters.base import ReadOptions
 from ..errors import UsageError
-from .common import EXIT_DATA, echo_json, handle_errors, jobs_option, json_option, read_options
+from .common import (
+    EXIT_DATA,
+    echo_json,
+    handle_errors,
+    jobs_option,
+    json_option,
+    outside_hint,
+    read_options,
+)
 
 
 def data_options(fn):
@@ -144,6 +152,9 @@ def validate(
     else:
         for p in problems:
             click.echo(str(p))
+        hint = outside_hint(ds.skips)
+        if hint:
+            click.echo(hint)
         click.echo(
             f"{data} ({ds.format}): {len(ds)} samples, {counts[ERROR]} error(s), "
             f"{counts[WARNING]} warning(s)",

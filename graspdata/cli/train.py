@@ -14,14 +14,14 @@ import click
 from .. import converters
 from ..errors import DataError, UsageError
 from ..train import choices
-from .common import echo_json, handle_errors, json_option
+from .common import echo_json, handle_errors, json_option, read_options
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 _FORMATS = click.Choice(list(converters.FORMATS))
 
 
-def _read(path: Path, fmt: str | None, what: str):
-    ds = converters.read(path, fmt)
+def _read(path: Path, fmt: str | None, what: str, read_opts: converters.ReadOptions):
+    ds = converters.read(path, fmt, read_opts)
     if not ds.samples:
         raise DataError(f"no samples found in the {what} data", path)
     msg = f"{what}: {len(ds)} samples, {ds.n_grasps} grasps ({ds.format})"
@@ -167,6 +167,7 @@ def _read(path: Path, fmt: str | None, what: str):
 )
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt.")
 @click.option("--overwrite", is_flag=True, help="Replace the run files in a non-empty --out.")
+@read_options
 @json_option
 @handle_errors
 def train(
@@ -184,6 +185,7 @@ def train(
     resume,
     overwrite,
     as_json,
+    read_opts,
     **options,
 ) -> None:
     """Train G-RCenterNet on DATA (any format graspdata reads) into the run folder --out.
@@ -201,9 +203,9 @@ def train(
         cfg = make_preset(preset, **options)
     except TypeError as e:
         raise UsageError(str(e)) from None
-    ds = _read(data, fmt, "training")
+    ds = _read(data, fmt, "training", read_opts)
     if val_data is not None:
-        train_s, val_s = ds.samples, _read(val_data, val_from, "validation").samples
+        train_s, val_s = ds.samples, _read(val_data, val_from, "validation", read_opts).samples
     else:
         objs = object_ids(ds.samples, objects, object_regex) if split == "object" else None
         tr, va = kfold(ds.samples, split, folds, fold, cfg.seed, objs)
@@ -250,6 +252,7 @@ def train(
 )
 @click.option("--threads", type=click.IntRange(1), help="torch CPU threads.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing --out file.")
+@read_options
 @json_option
 @handle_errors
 def predict(
@@ -263,6 +266,7 @@ def predict(
     threads,
     overwrite,
     as_json,
+    read_opts,
 ) -> None:
     """Predict grasps for INPUTS (a dataset or images) with a trained CHECKPOINT.
 
@@ -272,7 +276,7 @@ def predict(
     """
     if out.exists() and not overwrite:
         raise UsageError(f"output {out} exists (use --overwrite to replace it)")
-    items = _inputs(inputs, fmt)
+    items = _inputs(inputs, fmt, read_opts)
     import torch
 
     from ..outputs import atomic_write_text
@@ -325,7 +329,7 @@ def predict(
         echo_json({"images": len(preds), "grasps": n, "out": str(out)})
 
 
-def _inputs(path: Path, fmt: str | None) -> list[tuple[str, Path]]:
+def _inputs(path: Path, fmt: str | None, read_opts) -> list[tuple[str, Path]]:
     """(id, image path) pairs: a dataset's samples, or image files."""
     if fmt is None:
         if path.is_file() and path.suffix.lower() in IMAGE_SUFFIXES:
@@ -336,7 +340,7 @@ def _inputs(path: Path, fmt: str | None) -> list[tuple[str, Path]]:
             except UsageError:
                 fmt = "images"
     if fmt != "images":
-        ds = converters.read(path, fmt)
+        ds = converters.read(path, fmt, read_opts)
         lost = [s.id for s in ds.samples if s.image is None]
         if lost:
             raise DataError(f"sample {lost[0]!r} has no image file ({len(lost)} such)", path)

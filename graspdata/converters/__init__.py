@@ -13,6 +13,7 @@ from types import ModuleType
 from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from .base import ReadOptions, WriteOptions, WriteReport
+from .images import unplaced
 
 FORMATS: dict[str, str] = {
     "cornell": "graspdata.converters.cornell",
@@ -118,5 +119,10 @@ def _unique_ids(ds: Dataset, root: Path) -> None:
 
 
 def write(ds: Dataset, out: Path, fmt: str, opts: WriteOptions | None = None) -> WriteReport:
-    """Write ``ds`` in format ``fmt`` into the folder ``out`` (use ``outputs.staged_dir``)."""
-    return get(fmt).write(ds, Path(out), opts or WriteOptions())
+    """Write ``ds`` in format ``fmt`` into the folder ``out`` (use ``outputs.staged_dir``).
+    With images copied or linked, a sample whose image file is missing is a Skip."""
+    opts = opts or WriteOptions()
+    ds, missing = unplaced(ds, opts.images)
+    rep = get(fmt).write(ds, Path(out), opts)
+    rep.skips[:0] = missing
+    return rep

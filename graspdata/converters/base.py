@@ -1,4 +1,4 @@
-"""What every format module shares: read/write options, the write report, image placement.
+"""What every format module shares: read/write options, the write report, annotation files.
 
 A format module (``cornell``, ``labelimg2``, ...) defines:
 
@@ -8,14 +8,13 @@ A format module (``cornell``, ``labelimg2``, ...) defines:
 - ``sniff(path) -> bool``: whether one file looks like this format (used by ``detect``);
 - ``read_file(path, root, opts) -> (list[Sample], list[Skip])``: raises DataError (file, line)
   for a file that cannot be read at all, returns a Skip for every record it leaves out;
+  it finds a sample's image, depth and mask files with :func:`.images.locate`;
 - ``write(dataset, out, opts) -> WriteReport``: writes into the (staging) folder ``out``,
   every path through :func:`graspdata.outputs.safe_join`.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,12 +27,16 @@ class ReadOptions:
     the annotator drew along the gripper opening ("w" or "h"; "h" swaps them and turns θ a
     quarter). ``bndbox``: "grasp" reads axis-aligned boxes as θ = 0 grasps, "skip" leaves them
     out (counted). ``cornell_edge``: "first" (p0→p1 = opening, the detectors' reading) or
-    "literal" (the Cornell readme's: p0→p1 is a jaw plate)."""
+    "literal" (the Cornell readme's: p0→p1 is a jaw plate). ``images_dir``: one more folder
+    to find images (and depth, mask) in. ``allow_outside_images``: read image files that lie
+    outside the dataset folder (see :mod:`graspdata.converters.images`)."""
 
     angle_unit: str = "rad"
     opening_edge: str = "w"
     bndbox: str = "grasp"
     cornell_edge: str = "first"
+    images_dir: Path | None = None
+    allow_outside_images: bool = False
 
 
 @dataclass(frozen=True)
@@ -111,21 +114,3 @@ def head_lines(path: Path, size: int = 4096, limit: int = 8) -> list[str] | None
     if len(head) == size and len(lines) > 1:
         lines = lines[:-1]
     return [t for t in (ln.strip() for ln in lines) if t][:limit]
-
-
-def place_file(src: Path, dst: Path, mode: str) -> bool:
-    """Copy or symlink ``src`` to ``dst`` (mode "copy" / "link"); "none" does nothing.
-    Returns whether a file was placed."""
-    if mode == "none" or src is None:
-        return False
-    src = Path(src)
-    if not src.is_file():
-        raise DataError("image file not found", src)
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    if mode == "link":
-        os.symlink(src.resolve(), dst)
-    elif mode == "copy":
-        shutil.copyfile(src, dst)
-    else:
-        raise ValueError(f"unknown image mode {mode!r}")
-    return True

@@ -35,11 +35,11 @@ from .base import (
     WriteOptions,
     WriteReport,
     head_lines,
-    place_file,
     read_text,
     walk_files,
 )
 from .imageinfo import read_header
+from .images import locate, place_file
 
 NAME = "cornell"
 
@@ -193,17 +193,19 @@ def read_corners(path: Path, edge: str = "first") -> tuple[np.ndarray, list[Skip
 # -- reading --------------------------------------------------------------------------------
 
 
-def _first_existing(base: Path, stem: str, exts: tuple[str, ...]) -> Path | None:
-    for e in exts:
-        p = f"{base}/{stem}{e}"
-        if os.path.isfile(p):
-            return Path(p)
-    return None
-
-
-def _layout(path: Path) -> tuple[str, str, Path | None, Path | None, Path | None]:
-    """(layout, sample id, image, depth, negatives file) for a key file."""
+def _layout(
+    path: Path, root: Path | None, opts: ReadOptions, skips: list[Skip]
+) -> tuple[str, str, Path | None, Path | None, Path | None]:
+    """(layout, sample id, image, depth, negatives file) for a key file; a Skip in ``skips``
+    for an image or depth file found where it may not be read."""
     n, d = path.name, path.parent
+
+    def look(stem: str, exts: tuple[str, ...], folder: str | None = None, what: str = "image"):
+        siblings = [folder] if folder else []
+        found, skip = locate(path, root, opts, [stem + e for e in exts], siblings, what)
+        skips.extend([skip] if skip else [])
+        return found
+
     k = _kind(path) or "pos"
     if k in ("pos", "neg"):
         stem = n[: -len("cpos.txt")]
@@ -211,8 +213,8 @@ def _layout(path: Path) -> tuple[str, str, Path | None, Path | None, Path | None
         return (
             "cornell",
             stem,
-            _first_existing(d, f"{stem}r", _IMAGE_EXTS),
-            _first_existing(d, f"{stem}d", _DEPTH_EXTS),
+            look(f"{stem}r", _IMAGE_EXTS),
+            look(f"{stem}d", _DEPTH_EXTS, what="depth image"),
             Path(neg) if os.path.isfile(neg) else None,
         )
     if k == "ivalab":
@@ -221,16 +223,16 @@ def _layout(path: Path) -> tuple[str, str, Path | None, Path | None, Path | None
         return (
             "ivalab",
             sid,
-            _first_existing(d, base, _IMAGE_EXTS),
-            _first_existing(d, f"{sid}d", _DEPTH_EXTS) if sid != base else None,
+            look(base, _IMAGE_EXTS),
+            look(f"{sid}d", _DEPTH_EXTS, what="depth image") if sid != base else None,
             None,
         )
     stem = path.stem
     return (
         "ocid",
         stem,
-        _first_existing(d.parent / "rgb", stem, _IMAGE_EXTS),
-        _first_existing(d.parent / "depth", stem, _DEPTH_EXTS),
+        look(stem, _IMAGE_EXTS, "rgb"),
+        look(stem, _DEPTH_EXTS, "depth", "depth image"),
         None,
     )
 
@@ -242,14 +244,15 @@ def read_file(
     sibling ``cneg.txt`` of a ``cpos.txt`` (negative)."""
     path = Path(path)
     edge = getattr(opts or ReadOptions(), "cornell_edge", "first")
-    layout, sid, image, depth, neg = _layout(path)
+    image_skips: list[Skip] = []
+    layout, sid, image, depth, neg = _layout(path, root, opts or ReadOptions(), image_skips)
     is_neg_key = _NEG.fullmatch(path.name) is not None
     pos_file = None if is_neg_key else path
     if is_neg_key:
         sib = path.parent / f"{sid}cpos.txt"
         pos_file = sib if sib.is_file() else None
         neg = path
-    parts, labels, skips = [], [], []
+    parts, labels, skips = [], [], image_skips
     for f, label in ((pos_file, True), (neg, False)):
         if f is None:
             continue

@@ -4,7 +4,8 @@ Columns: sample, image, x, y, w, h, theta (radians, [0, π)), label (positive / 
 name, score (empty = none), then the kept corners x0, y0, … y3. Floats are written as Python's
 shortest round-trip repr, so a file reads back to the same bits. A sample without grasps is one
 row with its sample and image and empty geometry. ``image`` is relative to the CSV's folder
-(or absolute). Depth and mask paths and image sizes are not stored.
+(or absolute; see :func:`.images.csv_image`). Depth and mask paths and image sizes are not
+stored.
 
 Reading takes any CSV whose header has at least sample, x, y, w, h, theta: corners come from
 the 8 corner values when all are present, else from the five parameters; when both are
@@ -24,8 +25,9 @@ from ..dataset import CORNER_COLUMNS, GRASP_COLUMNS, Dataset, Sample
 from ..errors import DataError, Skip
 from ..outputs import atomic_write_text, safe_join
 from ..schema import GraspSet, params_from_corners, wrap_pi
-from .base import ReadOptions, WriteOptions, WriteReport, place_file, walk_files
+from .base import ReadOptions, WriteOptions, WriteReport, walk_files
 from .imageinfo import image_size
+from .images import csv_image, place_file
 
 NAME = "csv"
 FILENAME = "grasps.csv"
@@ -189,8 +191,8 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
     name = col("name")
     image = col("image")
 
-    folder = path.parent
     samples: list[Sample] = []
+    skips: list[Skip] = []
     codes, uniques = pd.factorize(np.where(sample == "", None, sample), use_na_sentinel=True)
     order = np.argsort(codes, kind="stable")
     bounds = np.searchsorted(codes[order], np.arange(len(uniques) + 1))
@@ -219,17 +221,17 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
         )
         img_path = None
         if img:
-            img_path = Path(img) if os.path.isabs(img) else folder / img
+            img_path, skip = csv_image(path, root, opts, img)
+            skips += [skip] if skip else []
         samples.append(
             Sample(
                 id=str(sid), grasps=g, image=img_path, annotation=path, size=image_size(img_path)
             )
         )
-    skips: list[Skip] = []
     bad_rows = np.flatnonzero(reasons != "")
     if bad_rows.size:
         lines = _row_lines(path, n)
-        skips = [Skip(str(path), str(reasons[i]), int(lines[i])) for i in bad_rows]
+        skips[:0] = [Skip(str(path), str(reasons[i]), int(lines[i])) for i in bad_rows]
     return samples, skips
 
 

@@ -26,11 +26,11 @@ from .base import (
     WriteOptions,
     WriteReport,
     head_lines,
-    place_file,
     read_text,
     walk_files,
 )
 from .imageinfo import PNG_SIGNATURE, image_size
+from .images import locate, place_file
 from .numbers import plain_decimals
 
 NAME = "jacquard"
@@ -63,14 +63,21 @@ def sniff(path: Path) -> bool:
     return True
 
 
-def _sample_files(path: Path, sid: str) -> tuple[Path | None, Path | None, Path | None]:
-    folder = path.parent
-    image = folder / f"{sid}_RGB.png"
-    mask = folder / f"{sid}_mask.png"
-    depth = next(
-        (folder / f"{sid}{s}" for s in DEPTH_SUFFIXES if (folder / f"{sid}{s}").is_file()), None
-    )
-    return (image if image.is_file() else None, depth, mask if mask.is_file() else None)
+def _sample_files(
+    path: Path, root: Path, opts: ReadOptions, sid: str, skips: list[Skip]
+) -> tuple[Path | None, Path | None, Path | None]:
+    """(RGB image, depth, mask) of sample ``sid``; a Skip in ``skips`` for one found where it
+    may not be read."""
+    found = []
+    for what, names in (
+        ("image", [f"{sid}_RGB.png"]),
+        ("depth image", [f"{sid}{s}" for s in DEPTH_SUFFIXES]),
+        ("mask", [f"{sid}_mask.png"]),
+    ):
+        f, skip = locate(path, root, opts, names, what=what)
+        skips.extend([skip] if skip else [])
+        found.append(f)
+    return found[0], found[1], found[2]
 
 
 def _parse_lines(path: Path, text: str) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
@@ -120,7 +127,7 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
     sid = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem
     x, y, t, w, h = values.T
     grasps = GraspSet.from_params(x, y, w, h, np.radians(t))
-    image, depth, mask = _sample_files(path, sid)
+    image, depth, mask = _sample_files(path, root, opts, sid, skips)
     meta: dict = {}
     try:
         rel = path.parent.resolve().relative_to(Path(root).resolve())

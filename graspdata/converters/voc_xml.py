@@ -26,15 +26,14 @@ from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from ..outputs import atomic_write_bytes, safe_join
 from ..schema import GraspSet, wrap_pi
-from .base import ReadOptions, WriteOptions, WriteReport, place_file, walk_files
+from .base import ReadOptions, WriteOptions, WriteReport, walk_files
 from .imageinfo import read_header
+from .images import IMAGE_EXTS, place_file, voc_image
 from .numbers import plain_decimals
 
 DIALECTS = ("labelimg2", "rolabelimg")
 TWO_PI = 2.0 * np.pi
 ANGLE_EPS = 1e-5  # an angle up to 2π + this is still radians (rounding in 6-decimal files)
-IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
-_TRY_EXTS = IMAGE_EXTS + tuple(e.upper() for e in IMAGE_EXTS)
 HEAD_BYTES = 65536  # sniff / dialect_of look at this much of a file
 DECIMALS = 10  # places written for robndbox values (the tools write 4–6; 10 keeps
 # chains through other formats within 1e-6 px at any box size)
@@ -214,21 +213,6 @@ def _check_read_opts(opts: ReadOptions) -> None:
         raise UsageError(f"bndbox must be grasp or skip, not {opts.bndbox!r}")
 
 
-def find_image(xml_path: Path, filename: str) -> Path | None:
-    """The image ``filename`` names beside ``xml_path``; roLabelImg writes no extension, so
-    .png/.jpg/.jpeg/.bmp (either case) are tried after the name itself. None if not found."""
-    d = os.path.dirname(xml_path)
-    p = os.path.join(d, filename)
-    ext = os.path.splitext(filename)[1]
-    if ext and os.path.isfile(p):
-        return Path(p)
-    if ext.lower() not in IMAGE_EXTS:
-        for e in _TRY_EXTS:
-            if os.path.isfile(p + e):
-                return Path(p + e)
-    return None
-
-
 def _filename(el: etree._Element | None, path: Path) -> str | None:
     if el is None or el.text is None or not el.text.strip():
         return None
@@ -286,7 +270,10 @@ def read_file(
     grasps = _grasps(arr, bb, names, opts.opening_edge == "h")
 
     filename = _filename(filename_el, path)
-    image = find_image(path, filename) if filename else None
+    path_text = path_el.text if path_el is not None else None
+    image, image_skip = voc_image(path, root, opts, filename, path_text)
+    if image_skip is not None:
+        skips.append(image_skip)
     width = height = depth = None
     if size_el is not None:
         s = _children(size_el)
@@ -298,7 +285,7 @@ def read_file(
         "dialect": dialect,
         "folder": folder.text if folder is not None else None,
         "filename": filename,
-        "path": path_el.text if path_el is not None else None,
+        "path": path_text,
         "depth": depth,
         "verified": top.get("verified") == "yes",
         "bndbox": bb,

@@ -1,0 +1,215 @@
+"""Where a sample's image (and depth, mask) file is, and which image files may be read or copied.
+
+Every reader names the files it wants (``<filename>``, ``pcd0100r.png``, ``x_RGB.png``, a CSV
+``image`` cell) and :func:`pick` takes the first one that exists among :func:`search`'s
+candidates: beside the annotation, then the image folders beside the annotation's folder
+(``JPEGImages/``, ``Images/``, ``images/``: Pascal VOC, ivalab), then the reading option
+``images_dir``. A file is read only when its real path (symlinks followed) lies inside the
+dataset folder, the image folders beside it, or ``images_dir``, unless the reading option
+``allow_outside_images`` is set; a file found outside is a Skip naming it. The rule for users is
+in docs/images.md.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import replace
+from itertools import chain
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..errors import DataError, Skip
+
+if TYPE_CHECKING:
+    from ..dataset import Dataset
+    from .base import ReadOptions
+
+IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
+_TRY_EXTS = IMAGE_EXTS + tuple(e.upper() for e in IMAGE_EXTS)
+IMAGE_FOLDERS = ("JPEGImages", "Images", "images")
+OUTSIDE = "outside the dataset folder"  # in every such Skip's reason (the CLI adds its hint)
+
+
+def image_names(name: str) -> list[str]:
+    """The file names an annotation's image name stands for: the name when it has an image
+    extension; else the name with each image extension (either case), after the name itself
+    when it has some other extension (``a.b`` may be ``a.b`` or ``a.b.png``). roLabelImg and
+    many VOC sets write ``<filename>`` without its extension."""
+    ext = os.path.splitext(name)[1]
+    if ext.lower() in IMAGE_EXTS:
+        return [name]
+    return [*([name] if ext else []), *(name + e for e in _TRY_EXTS)]
+
+
+def search_folders(
+    annotation: Path, root: Path, images_dir: Path | None, siblings: Sequence[str] = ()
+) -> list[Path]:
+    """The folders looked in, in order, those that exist: the format's own ``siblings`` of
+    the annotation's folder (OCID's ``rgb/``), the annotation's folder, the image folders
+    beside it, then ``images_dir`` at the annotation's place under ``root`` and
+    ``images_dir`` itself."""
+    d = Path(annotation).parent
+    folders = [*(d.parent / f for f in siblings), d, *(d.parent / f for f in IMAGE_FOLDERS)]
+    if images_dir is not None:
+        try:
+            rel = d.relative_to(root)
+            if rel.parts:
+                folders.append(Path(images_dir, rel))
+        except ValueError:
+            pass
+        folders.append(Path(images_dir))
+    return [f for f in folders if os.path.isdir(f)]
+
+
+def search(
+    annotation: Path,
+    root: Path,
+    opts: ReadOptions,
+    names: Sequence[str],
+    siblings: Sequence[str] = (),
+) -> Iterator[Path]:
+    """Candidate paths in order: in each of :func:`search_folders`, every name of ``names``."""
+    for folder in search_folders(annotation, root, opts.images_dir, siblings):
+        for n in names:
+            yield folder / n
+
+
+def allowed_folders(
+    root: Path, images_dir: Path | None, siblings: Sequence[str] = ()
+) -> list[Path]:
+    """Real paths of the folders images may lie in: ``root``, the image folders (and the
+    format's ``siblings``) beside it, for a dataset read from its ``Annotations/``, and
+    ``images_dir``. A folder beside ``root`` that is a symlink does not carry its target in."""
+    real = Path(os.path.realpath(root))
+    out = [real, *(real.parent / f for f in (*siblings, *IMAGE_FOLDERS))]
+    if images_dir is not None:
+        out.append(Path(os.path.realpath(images_dir)))
+    return out
+
+
+def is_inside(path: Path, folders: Iterable[Path]) -> bool:
+    """Whether the real path of ``path`` (every symlink followed) lies in one of ``folders``."""
+    real = Path(os.path.realpath(path))
+    return any(real.is_relative_to(f) for f in folders)
+
+
+def pick(
+    candidates: Iterable[Path],
+    annotation: Path,
+    root: Path,
+    opts: ReadOptions,
+    what: str = "image",
+    siblings: Sequence[str] = (),
+) -> tuple[Path | None, Skip | None]:
+    """The first candidate that is a file and may be read (see :func:`allowed_folders`).
+    When none may but one exists, (None, a Skip naming it); when none exists, (None, None)."""
+    outside: Path | None = None
+    allowed: list[Path] | None = None
+    for c in candidates:
+        if not os.path.isfile(c):
+            continue
+        if opts.allow_outside_images:
+            return Path(c), None
+        if allowed is None:
+            allowed = allowed_folders(root, opts.images_dir, siblings)
+        if is_inside(c, allowed):
+            return Path(c), None
+        outside = outside or Path(c)
+    if outside is None:
+        return None, None
+    where = f"{root}" + ("" if opts.images_dir is None else f" and {opts.images_dir}")
+    reason = (
+        f"{what} {outside} (really {os.path.realpath(outside)}) is {OUTSIDE} {where}: left out "
+        "(the reading option allow_outside_images reads it)"
+    )
+    return None, Skip(str(annotation), reason)
+
+
+def locate(
+    annotation: Path,
+    root: Path | None,
+    opts: ReadOptions,
+    names: Sequence[str],
+    siblings: Sequence[str] = (),
+    what: str = "image",
+) -> tuple[Path | None, Skip | None]:
+    """:func:`pick` over :func:`search`: the file one of ``names`` names, where the rule finds
+    it. ``root`` None means the annotation's folder."""
+    annotation = Path(annotation)
+    root = Path(root) if root is not None else annotation.parent
+    cands = search(annotation, root, opts, names, siblings)
+    return pick(cands, annotation, root, opts, what, siblings)
+
+
+def voc_image(
+    annotation: Path,
+    root: Path | None,
+    opts: ReadOptions,
+    filename: str | None,
+    path_text: str | None,
+) -> tuple[Path | None, Skip | None]:
+    """A VOC XML's image: ``<filename>`` (see :func:`image_names`), then the XML's own stem
+    (LabelImg names each XML after its image), in the search folders; then ``<path>`` (often
+    the annotator's disk) where that file exists."""
+    annotation = Path(annotation)
+    root = Path(root) if root is not None else annotation.parent
+    names = [*image_names(filename), *image_names(annotation.stem)] if filename else []
+    names = list(dict.fromkeys(names or image_names(annotation.stem)))
+    given = [annotation.parent / path_text.strip()] if path_text and path_text.strip() else []
+    cands = chain(search(annotation, root, opts, names), given)
+    return pick(cands, annotation, root, opts)
+
+
+def csv_image(
+    annotation: Path, root: Path | None, opts: ReadOptions, cell: str
+) -> tuple[Path | None, Skip | None]:
+    """A CSV ``image`` cell: the path it names (relative to the CSV's folder, or absolute);
+    where no file is there, its file name in the search folders. A named path where nothing
+    exists and no file is found is kept (checks and writers report it)."""
+    annotation = Path(annotation)
+    root = Path(root) if root is not None else annotation.parent
+    named = Path(cell) if os.path.isabs(cell) else annotation.parent / cell
+    cands = chain([named], search(annotation, root, opts, [Path(cell.replace("\\", "/")).name]))
+    found, skip = pick(cands, annotation, root, opts)
+    if found is None and skip is None and not os.path.exists(named):
+        return named, None
+    return found, skip
+
+
+# -- writing ------------------------------------------------------------------------------------
+def unplaced(ds: Dataset, mode: str) -> tuple[Dataset, list[Skip]]:
+    """For ``mode`` "copy" / "link": the dataset with the image of every sample whose image
+    file does not exist set to None, and a Skip for each (the writers then write the
+    annotation alone). "none" changes nothing."""
+    if mode == "none":
+        return ds, []
+    done = {"copy": "copied", "link": "linked"}.get(mode, "placed")
+    skips: list[Skip] = []
+    samples = []
+    for s in ds.samples:
+        if s.image is None or not os.path.isfile(s.image):
+            why = "no image file found" if s.image is None else f"image {s.image} does not exist"
+            skips.append(Skip(str(s.annotation or s.id), f"sample {s.id!r}: {why}, none {done}"))
+            s = replace(s, image=None)
+        samples.append(s)
+    return (replace(ds, samples=samples) if skips else ds), skips
+
+
+def place_file(src: Path, dst: Path, mode: str) -> bool:
+    """Copy or symlink ``src`` to ``dst`` (mode "copy" / "link"); "none" does nothing.
+    Returns whether a file was placed."""
+    if mode == "none" or src is None:
+        return False
+    src = Path(src)
+    if not src.is_file():
+        raise DataError("image file not found", src)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    if mode == "link":
+        os.symlink(src.resolve(), dst)
+    elif mode == "copy":
+        shutil.copyfile(src, dst)
+    else:
+        raise ValueError(f"unknown image mode {mode!r}")
+    return True
