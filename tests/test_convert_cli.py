@@ -34,7 +34,7 @@ def _tree(root: Path) -> dict[str, bytes]:
 
 def test_convert_reports_counts_and_skips(tmp_path):
     src = _cornell(tmp_path / "src")
-    r = run("convert", src, tmp_path / "out", "--to", "csv", "--json")
+    r = run("convert", src, tmp_path / "out", "--to", "csv", "--images", "none", "--json")
     assert r.exit_code == 0, r.output
     rep = json.loads(r.output)
     assert rep["from"] == "cornell"  # detected
@@ -45,7 +45,7 @@ def test_convert_reports_counts_and_skips(tmp_path):
         1,
     )
     assert rep["skips"][0]["line"] == 5 and "pcd0100cpos.txt" in rep["skips"][0]["file"]
-    text = run("convert", src, tmp_path / "out2", "--to", "csv")
+    text = run("convert", src, tmp_path / "out2", "--to", "csv", "--images", "none")
     assert "skipped         1" in text.output and "pcd0100cpos.txt:5" in text.output
 
 

@@ -269,8 +269,9 @@ def test_images_copy_link_none(tmp_path):
     out = tmp_path / "none"
     rep = gcsv.write(ds, out, WriteOptions(images="none"))
     assert rep.images == 0 and not (out / "images").exists()
-    back = read(out / "grasps.csv")
-    assert back[0].image == Path(os.path.abspath(src / "deep" / "a.png"))
+    # the original paths lie outside the output folder: read only when allowed
+    (back, _), _ = gcsv.read_file(out / "grasps.csv", out, ReadOptions(allow_outside_images=True))
+    assert back.image == Path(os.path.abspath(src / "deep" / "a.png"))
     with pytest.raises(DataError, match="leave the output folder"):
         gcsv.write(
             Dataset(samples=[Sample(id="../../e", grasps=g, image=src / "deep" / "a.png")]),
@@ -288,7 +289,9 @@ def test_corpus_jacquard_to_csv_identity(corpus, tmp_path):
         samples += jacquard.read_file(f, root, OPTS)[0]
     ds = Dataset(samples=samples)
     gcsv.write(ds, tmp_path, WriteOptions(images="none"))
-    back = read(tmp_path / "grasps.csv")
+    # the CSV names the corpus images: allowed as the images folder
+    samples, skips = gcsv.read_file(tmp_path / "grasps.csv", tmp_path, ReadOptions(images_dir=root))
+    back = Dataset(samples=samples, skips=skips)
     lines = sum(
         sum(1 for ln in f.read_text().splitlines() if ln.strip())
         for f in root.rglob("*_grasps.txt")

@@ -368,8 +368,10 @@ def test_write_images_copy_link_reencode(tmp_path):
     assert (out / "0_a_RGB.png").resolve() == (src / "a.png").resolve()
     assert not (out / "0_b_RGB.png").is_symlink()
     assert any("re-encoded" in n for n in rep.notes)
-    # Reading the written folder pairs the images again.
-    (s,), _ = jacquard.read_file(out / "0_a_grasps.txt", out, OPTS)
+    # Reading the written folder pairs the images again (links point outside it: allowed).
+    (s,), _ = jacquard.read_file(
+        out / "0_a_grasps.txt", out, ReadOptions(allow_outside_images=True)
+    )
     assert s.image == out / "0_a_RGB.png" and s.mask == out / "0_a_mask.png"
     assert s.depth == out / "0_a_perfect_depth.tiff" and s.size == (30, 20)
     with pytest.raises(DataError, match="not found"):

@@ -563,7 +563,7 @@ def test_verified_attribute(tmp_path, corpus):
 def test_negatives_are_skipped_and_counted(tmp_path):
     g = GraspSet.from_params([10, 20, 30], 10, 5, 3, 0, label=[True, False, False])
     s = Sample(id="n", grasps=g, size=(64, 64))
-    rep = converters.write(Dataset([s]), tmp_path / "o", "labelimg2")
+    rep = converters.write(Dataset([s]), tmp_path / "o", "labelimg2", WriteOptions(images="none"))
     assert rep.grasps == 1 and len(rep.skips) == 1
     assert rep.skips[0].count == 2 and "positives only" in rep.skips[0].reason
     assert len(raw_objects(tmp_path / "o" / "n.xml")) == 1
@@ -610,7 +610,8 @@ def test_images_placed_beside_the_xml_and_found_again(tmp_path):
             assert rep.images == (0 if mode == "none" else 1)
             assert (out / "pic.png").is_symlink() == (mode == "link")
             assert (out / "pic.png").exists() == (mode != "none")
-            s, _ = read_one(out / "s.xml")
+            # a link points outside the output folder: read only when allowed
+            s, _ = read_one(out / "s.xml", allow_outside_images=mode == "link")
             # size and depth from the PNG header (grayscale → depth 1, as the tools store it)
             assert s.size == (40, 30) and s.meta["depth"] == 1
             assert s.image == (out / "pic.png" if mode != "none" else None)
@@ -639,7 +640,7 @@ def test_unknown_size_is_noted(tmp_path):
     assert "<width>0</width>" in (tmp_path / "o" / "s.xml").read_text()
 
 
-def test_image_lookup_beside_the_xml_only(tmp_path):
+def test_image_lookup_beside_the_xml_before_path(tmp_path):
     other = tmp_path / "elsewhere"
     other.mkdir()
     cv2.imwrite(str(other / "x.jpg"), np.zeros((4, 4, 3), np.uint8))
@@ -648,7 +649,7 @@ def test_image_lookup_beside_the_xml_only(tmp_path):
     )
     (tmp_path / "a.xml").write_text(text)
     s, _ = read_one(tmp_path / "a.xml")
-    assert s.image is None  # <path> is not followed
+    assert s.image == other / "x.jpg"  # <path> exists inside the dataset folder
     cv2.imwrite(str(tmp_path / "x.jpg"), np.zeros((4, 4, 3), np.uint8))
     s, _ = read_one(tmp_path / "a.xml")
     assert s.image == tmp_path / "x.jpg"  # extension-less <filename>: .jpg tried beside the XML

@@ -39,7 +39,7 @@ from .base import (
     walk_files,
 )
 from .imageinfo import read_header
-from .images import locate, place_file
+from .images import LEFT_OUT, locate, place_file
 
 NAME = "cornell"
 
@@ -194,16 +194,17 @@ def read_corners(path: Path, edge: str = "first") -> tuple[np.ndarray, list[Skip
 
 
 def _layout(
-    path: Path, root: Path | None, opts: ReadOptions, skips: list[Skip]
+    path: Path, root: Path | None, opts: ReadOptions, skips: dict[str, Skip]
 ) -> tuple[str, str, Path | None, Path | None, Path | None]:
-    """(layout, sample id, image, depth, negatives file) for a key file; a Skip in ``skips``
-    for an image or depth file found where it may not be read."""
+    """(layout, sample id, image, depth, negatives file) for a key file; in ``skips`` (by
+    "image", "depth image") a Skip for a file found where it may not be read."""
     n, d = path.name, path.parent
 
     def look(stem: str, exts: tuple[str, ...], folder: str | None = None, what: str = "image"):
         siblings = [folder] if folder else []
         found, skip = locate(path, root, opts, [stem + e for e in exts], siblings, what)
-        skips.extend([skip] if skip else [])
+        if skip:
+            skips[what] = skip
         return found
 
     k = _kind(path) or "pos"
@@ -244,7 +245,7 @@ def read_file(
     sibling ``cneg.txt`` of a ``cpos.txt`` (negative)."""
     path = Path(path)
     edge = getattr(opts or ReadOptions(), "cornell_edge", "first")
-    image_skips: list[Skip] = []
+    image_skips: dict[str, Skip] = {}
     layout, sid, image, depth, neg = _layout(path, root, opts or ReadOptions(), image_skips)
     is_neg_key = _NEG.fullmatch(path.name) is not None
     pos_file = None if is_neg_key else path
@@ -252,7 +253,7 @@ def read_file(
         sib = path.parent / f"{sid}cpos.txt"
         pos_file = sib if sib.is_file() else None
         neg = path
-    parts, labels, skips = [], [], image_skips
+    parts, labels, skips = [], [], list(image_skips.values())
     for f, label in ((pos_file, True), (neg, False)):
         if f is None:
             continue
@@ -276,7 +277,8 @@ def read_file(
         depth=depth,
         annotation=path,
         size=size,
-        meta={"layout": layout, "positives": pos_file, "negatives": neg, "edge": edge},
+        meta={"layout": layout, "positives": pos_file, "negatives": neg, "edge": edge}
+        | ({LEFT_OUT: True} if "image" in image_skips else {}),
     )
     return [sample], skips
 

@@ -27,7 +27,7 @@ from ..outputs import atomic_write_text, safe_join
 from ..schema import GraspSet, params_from_corners, wrap_pi
 from .base import ReadOptions, WriteOptions, WriteReport, walk_files
 from .imageinfo import image_size
-from .images import csv_image, place_file
+from .images import LEFT_OUT, csv_image, place_file
 
 NAME = "csv"
 FILENAME = "grasps.csv"
@@ -219,13 +219,17 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
             score=score[r],
             sample=np.full(r.size, "", dtype=object),
         )
-        img_path = None
-        if img:
-            img_path, skip = csv_image(path, root, opts, img)
-            skips += [skip] if skip else []
+        img_path, skip = csv_image(path, root, opts, img, str(sid)) if img else (None, None)
+        if skip:
+            skips.append(skip)
         samples.append(
             Sample(
-                id=str(sid), grasps=g, image=img_path, annotation=path, size=image_size(img_path)
+                id=str(sid),
+                grasps=g,
+                image=img_path,
+                annotation=path,
+                size=image_size(img_path),
+                meta={LEFT_OUT: True} if skip else {},
             )
         )
     bad_rows = np.flatnonzero(reasons != "")

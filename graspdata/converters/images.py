@@ -30,6 +30,7 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
 _TRY_EXTS = IMAGE_EXTS + tuple(e.upper() for e in IMAGE_EXTS)
 IMAGE_FOLDERS = ("JPEGImages", "Images", "images")
 OUTSIDE = "outside the dataset folder"  # in every such Skip's reason (the CLI adds its hint)
+LEFT_OUT = "image_left_out"  # Sample.meta key: the image was found outside, a reading Skip
 
 
 def image_names(name: str) -> list[str]:
@@ -120,8 +121,10 @@ def pick(
     if outside is None:
         return None, None
     where = f"{root}" + ("" if opts.images_dir is None else f" and {opts.images_dir}")
+    real = os.path.realpath(outside)
+    really = "" if real == str(outside) else f" (really {real})"
     reason = (
-        f"{what} {outside} (really {os.path.realpath(outside)}) is {OUTSIDE} {where}: left out "
+        f"{what} {outside}{really} is {OUTSIDE} {where}: left out "
         "(the reading option allow_outside_images reads it)"
     )
     return None, Skip(str(annotation), reason)
@@ -163,7 +166,7 @@ def voc_image(
 
 
 def csv_image(
-    annotation: Path, root: Path | None, opts: ReadOptions, cell: str
+    annotation: Path, root: Path | None, opts: ReadOptions, cell: str, sample: str = ""
 ) -> tuple[Path | None, Skip | None]:
     """A CSV ``image`` cell: the path it names (relative to the CSV's folder, or absolute);
     where no file is there, its file name in the search folders. A named path where nothing
@@ -172,7 +175,7 @@ def csv_image(
     root = Path(root) if root is not None else annotation.parent
     named = Path(cell) if os.path.isabs(cell) else annotation.parent / cell
     cands = chain([named], search(annotation, root, opts, [Path(cell.replace("\\", "/")).name]))
-    found, skip = pick(cands, annotation, root, opts)
+    found, skip = pick(cands, annotation, root, opts, f"sample {sample!r} image")
     if found is None and skip is None and not os.path.exists(named):
         return named, None
     return found, skip
@@ -182,14 +185,17 @@ def csv_image(
 def unplaced(ds: Dataset, mode: str) -> tuple[Dataset, list[Skip]]:
     """For ``mode`` "copy" / "link": the dataset with the image of every sample whose image
     file does not exist set to None, and a Skip for each (the writers then write the
-    annotation alone). "none" changes nothing."""
+    annotation alone), except where reading already left the image out (``meta[LEFT_OUT]``).
+    "none" changes nothing."""
     if mode == "none":
         return ds, []
     done = {"copy": "copied", "link": "linked"}.get(mode, "placed")
     skips: list[Skip] = []
     samples = []
     for s in ds.samples:
-        if s.image is None or not os.path.isfile(s.image):
+        if s.image is None and s.meta.get(LEFT_OUT):
+            pass  # counted when read
+        elif s.image is None or not os.path.isfile(s.image):
             why = "no image file found" if s.image is None else f"image {s.image} does not exist"
             skips.append(Skip(str(s.annotation or s.id), f"sample {s.id!r}: {why}, none {done}"))
             s = replace(s, image=None)

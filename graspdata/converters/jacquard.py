@@ -30,7 +30,7 @@ from .base import (
     walk_files,
 )
 from .imageinfo import PNG_SIGNATURE, image_size
-from .images import locate, place_file
+from .images import LEFT_OUT, locate, place_file
 from .numbers import plain_decimals
 
 NAME = "jacquard"
@@ -64,10 +64,10 @@ def sniff(path: Path) -> bool:
 
 
 def _sample_files(
-    path: Path, root: Path, opts: ReadOptions, sid: str, skips: list[Skip]
+    path: Path, root: Path, opts: ReadOptions, sid: str, skips: dict[str, Skip]
 ) -> tuple[Path | None, Path | None, Path | None]:
-    """(RGB image, depth, mask) of sample ``sid``; a Skip in ``skips`` for one found where it
-    may not be read."""
+    """(RGB image, depth, mask) of sample ``sid``; in ``skips`` (by "image", "depth image",
+    "mask") a Skip for one found where it may not be read."""
     found = []
     for what, names in (
         ("image", [f"{sid}_RGB.png"]),
@@ -75,7 +75,8 @@ def _sample_files(
         ("mask", [f"{sid}_mask.png"]),
     ):
         f, skip = locate(path, root, opts, names, what=what)
-        skips.extend([skip] if skip else [])
+        if skip:
+            skips[what] = skip
         found.append(f)
     return found[0], found[1], found[2]
 
@@ -127,8 +128,10 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
     sid = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem
     x, y, t, w, h = values.T
     grasps = GraspSet.from_params(x, y, w, h, np.radians(t))
-    image, depth, mask = _sample_files(path, root, opts, sid, skips)
-    meta: dict = {}
+    image_skips: dict[str, Skip] = {}
+    image, depth, mask = _sample_files(path, root, opts, sid, image_skips)
+    skips += image_skips.values()
+    meta: dict = {LEFT_OUT: True} if "image" in image_skips else {}
     try:
         rel = path.parent.resolve().relative_to(Path(root).resolve())
         if rel.parts:

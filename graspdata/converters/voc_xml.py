@@ -28,7 +28,7 @@ from ..outputs import atomic_write_bytes, safe_join
 from ..schema import GraspSet, wrap_pi
 from .base import ReadOptions, WriteOptions, WriteReport, walk_files
 from .imageinfo import read_header
-from .images import IMAGE_EXTS, place_file, voc_image
+from .images import IMAGE_EXTS, LEFT_OUT, place_file, voc_image
 from .numbers import plain_decimals
 
 DIALECTS = ("labelimg2", "rolabelimg")
@@ -292,6 +292,8 @@ def read_file(
         "difficult": np.array(difficult, dtype=bool),
         "truncated": np.array(truncated, dtype=bool),
     }
+    if image_skip is not None:
+        meta[LEFT_OUT] = True
     sample = Sample(id=path.stem, grasps=grasps, image=image, annotation=path, size=size, meta=meta)
     return [sample], skips
 
