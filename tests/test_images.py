@@ -15,9 +15,9 @@ from click.testing import CliRunner
 
 from graspdata import converters
 from graspdata.cli import main
-from graspdata.converters import csv as gcsv
 from graspdata.converters import cornell, jacquard, voc_xml
-from graspdata.converters.base import ReadOptions, WriteOptions
+from graspdata.converters import csv as gcsv
+from graspdata.converters.base import ReadOptions
 from graspdata.converters.images import OUTSIDE
 
 ALLOW = ReadOptions(allow_outside_images=True)
