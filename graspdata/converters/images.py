@@ -46,22 +46,25 @@ def image_names(name: str) -> list[str]:
 
 def search_folders(
     annotation: Path, root: Path, images_dir: Path | None, siblings: Sequence[str] = ()
-) -> list[Path]:
+) -> list[str]:
     """The folders looked in, in order, those that exist: the format's own ``siblings`` of
     the annotation's folder (OCID's ``rgb/``), the annotation's folder, the image folders
     beside it, then ``images_dir`` at the annotation's place under ``root`` and
-    ``images_dir`` itself."""
-    d = Path(annotation).parent
-    folders = [*(d.parent / f for f in siblings), d, *(d.parent / f for f in IMAGE_FOLDERS)]
+    ``images_dir`` itself. Strings, not Paths: this runs for every sample."""
+    d = os.path.dirname(os.fspath(annotation)) or "."
+    up = os.path.join(d, os.pardir) if os.path.basename(d) in (".", "..") else os.path.dirname(d)
+
+    def beside(names: Iterable[str]) -> list[str]:
+        return [f for f in (os.path.join(up, n) for n in names) if os.path.isdir(f)]
+
+    folders = [*beside(siblings), d, *beside(IMAGE_FOLDERS)]
     if images_dir is not None:
-        try:
-            rel = d.relative_to(root)
-            if rel.parts:
-                folders.append(Path(images_dir, rel))
-        except ValueError:
-            pass
-        folders.append(Path(images_dir))
-    return [f for f in folders if os.path.isdir(f)]
+        rel = os.path.relpath(d, root)
+        extra = (
+            [os.path.join(images_dir, rel)] if rel != "." and rel.split(os.sep)[0] != ".." else []
+        )
+        folders += [f for f in (*extra, os.fspath(images_dir)) if os.path.isdir(f)]
+    return folders
 
 
 def search(
@@ -70,11 +73,11 @@ def search(
     opts: ReadOptions,
     names: Sequence[str],
     siblings: Sequence[str] = (),
-) -> Iterator[Path]:
+) -> Iterator[str]:
     """Candidate paths in order: in each of :func:`search_folders`, every name of ``names``."""
     for folder in search_folders(annotation, root, opts.images_dir, siblings):
         for n in names:
-            yield folder / n
+            yield os.path.join(folder, n)
 
 
 def allowed_folders(
@@ -97,7 +100,7 @@ def is_inside(path: Path, folders: Iterable[Path]) -> bool:
 
 
 def pick(
-    candidates: Iterable[Path],
+    candidates: Iterable[str | Path],
     annotation: Path,
     root: Path,
     opts: ReadOptions,
@@ -140,8 +143,7 @@ def locate(
 ) -> tuple[Path | None, Skip | None]:
     """:func:`pick` over :func:`search`: the file one of ``names`` names, where the rule finds
     it. ``root`` None means the annotation's folder."""
-    annotation = Path(annotation)
-    root = Path(root) if root is not None else annotation.parent
+    root = root if root is not None else os.path.dirname(annotation) or "."
     cands = search(annotation, root, opts, names, siblings)
     return pick(cands, annotation, root, opts, what, siblings)
 
