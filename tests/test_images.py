@@ -266,3 +266,27 @@ def test_symlinks_beside_the_annotation_per_format(tmp_path):
         assert s.image is None and OUTSIDE in skip.reason
         (s,), _ = voc_xml.read_file(voc / "Annotations" / "t.xml", root, ALLOW)
         assert s.image == voc / "JPEGImages" / "t.png"
+
+
+# -- the CLI ------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "cmd", ["convert", "stats", "validate", "draw", "score", "augment", "train", "predict"]
+)
+def test_every_reading_command_takes_the_image_options(cmd):
+    r = run(cmd, "--help")
+    assert r.exit_code == 0 and "--images-dir" in r.output
+    assert "--allow-outside-images" in r.output
+
+
+def test_augment_reads_images_from_images_dir(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "pcd0100cpos.txt").write_text(SQUARE)
+    pics = tmp_path / "pics"
+    png(pics / "pcd0100r.png", 40, 30)
+    r = run("augment", src, tmp_path / "none", "--copies", 1, "--seed", 0)
+    assert r.exit_code == 1 and "no image" in r.output
+    out = tmp_path / "aug"
+    r = run("augment", src, out, "--copies", 1, "--seed", 0, "--images-dir", pics, "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.output)["images"] == 1 and len(list(out.glob("*r.png"))) == 1
