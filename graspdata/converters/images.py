@@ -160,8 +160,8 @@ def voc_image(
     the annotator's disk) where that file exists."""
     annotation = Path(annotation)
     root = Path(root) if root is not None else annotation.parent
-    names = [*image_names(filename), *image_names(annotation.stem)] if filename else []
-    names = list(dict.fromkeys(names or image_names(annotation.stem)))
+    names = [*(image_names(filename) if filename else []), *image_names(annotation.stem)]
+    names = list(dict.fromkeys(names))
     given = [annotation.parent / path_text.strip()] if path_text and path_text.strip() else []
     cands = chain(search(annotation, root, opts, names), given)
     return pick(cands, annotation, root, opts)
