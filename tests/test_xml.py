@@ -623,7 +623,7 @@ def test_verified_attribute(tmp_path, corpus):
 def test_negatives_are_skipped_and_counted(tmp_path):
     g = GraspSet.from_params([10, 20, 30], 10, 5, 3, 0, label=[True, False, False])
     s = Sample(id="n", grasps=g, size=(64, 64))
-    rep = converters.write(Dataset([s]), tmp_path / "o", "labelimg2")
+    rep = converters.write(Dataset([s]), tmp_path / "o", "labelimg2", WriteOptions(images="none"))
     assert rep.grasps == 1 and len(rep.skips) == 1
     assert rep.skips[0].count == 2 and "positives only" in rep.skips[0].reason
     assert len(raw_objects(tmp_path / "o" / "n.xml")) == 1
@@ -673,7 +673,8 @@ def test_images_placed_beside_the_xml_and_found_again(tmp_path):
             assert (out / "s.png").exists() == (mode != "none")
             xml = out / "s.xml"
             assert sorted(p.name for p in out.glob("*.xml")) == [xml.name]
-            s, _ = read_one(xml)
+            # a link points outside the output folder: read only when allowed
+            s, _ = read_one(xml, allow_outside_images=mode == "link")
             # size and depth from the PNG header (grayscale → depth 1, as the tools store it)
             assert s.size == (40, 30) and s.meta["depth"] == 1
             assert s.image == (out / "s.png" if mode != "none" else None)
@@ -702,8 +703,9 @@ TOOL_READ = {"labelimg2": labelimg2_tool_read, "rolabelimg": rolabelimg_tool_rea
 def test_each_tool_finds_the_boxes_of_the_images_written(tmp_path, dialect, mode):
     """Cornell-named samples (pcd0100 with pcd0100r.png), a second sample showing the same
     image, one with an image name another sample's XML would take, one without an image, a
-    dotted image name, and a dotted sample id (which roLabelImg's rule would cut): each image written, looked up by the tool's own rule, finds the XML
-    holding exactly that sample's grasps."""
+    dotted image name, and a dotted sample id (which roLabelImg's rule would cut): each
+    image written, looked up by the tool's own rule, finds the XML holding exactly that
+    sample's grasps."""
     if "." in os.path.abspath(tmp_path):
         pytest.skip("roLabelImg's lookup cuts the whole path at its first dot")
     src = tmp_path / "src"
@@ -711,7 +713,8 @@ def test_each_tool_finds_the_boxes_of_the_images_written(tmp_path, dialect, mode
     for n in ("pcd0100r.png", "pcd0101r.png", "x.y.png", "pcd0102.png", "v.png"):
         cv2.imwrite(str(src / n), np.zeros((48, 64, 3), np.uint8))
     gs = {
-        k: GraspSet.from_params([10 + i, 20 + i], 30, 8, 4, 0.1 * i) for i, k in enumerate("abcdefg")
+        k: GraspSet.from_params([10 + i, 20 + i], 30, 8, 4, 0.1 * i)
+        for i, k in enumerate("abcdefg")
     }
     ds = Dataset(
         [
@@ -732,7 +735,9 @@ def test_each_tool_finds_the_boxes_of_the_images_written(tmp_path, dialect, mode
     for img in images:
         xml = TOOL_LOOKUP[dialect](img)
         assert xml.is_file(), f"{dialect} finds no annotation for {img.name}"
-        (s,), _ = converters.get(dialect).read_file(xml)
+        # a link points outside the output folder: read only when allowed
+        opts = ReadOptions(allow_outside_images=mode == "link")
+        (s,), _ = converters.get(dialect).read_file(xml, None, opts)
         assert s.image == img  # and the XML names that very image
         found[img.name] = s
         # the tool's own reader draws the sample's polygons
@@ -794,7 +799,7 @@ def test_unknown_size_is_noted(tmp_path):
     assert "<width>0</width>" in (tmp_path / "o" / "s.xml").read_text()
 
 
-def test_image_lookup_beside_the_xml_only(tmp_path):
+def test_image_lookup_beside_the_xml_before_path(tmp_path):
     other = tmp_path / "elsewhere"
     other.mkdir()
     cv2.imwrite(str(other / "x.jpg"), np.zeros((4, 4, 3), np.uint8))
@@ -803,7 +808,7 @@ def test_image_lookup_beside_the_xml_only(tmp_path):
     )
     (tmp_path / "a.xml").write_text(text)
     s, _ = read_one(tmp_path / "a.xml")
-    assert s.image is None  # <path> is not followed
+    assert s.image == other / "x.jpg"  # <path> exists inside the dataset folder
     cv2.imwrite(str(tmp_path / "x.jpg"), np.zeros((4, 4, 3), np.uint8))
     s, _ = read_one(tmp_path / "a.xml")
     assert s.image == tmp_path / "x.jpg"  # extension-less <filename>: .jpg tried beside the XML

@@ -16,6 +16,7 @@ from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from ..outputs import output_key
 from .base import ReadOptions, WriteOptions, WriteReport, walk
+from .images import unplaced
 
 FORMATS: dict[str, str] = {
     "cornell": "graspdata.converters.cornell",
@@ -146,11 +147,15 @@ def _unique_ids(ds: Dataset, root: Path) -> None:
 
 def write(ds: Dataset, out: Path, fmt: str, opts: WriteOptions | None = None) -> WriteReport:
     """Write ``ds`` in format ``fmt`` into the folder ``out`` (use ``outputs.staged_dir``).
-    DataError, before anything is written, for two samples whose ids name one output path."""
+    DataError, before anything is written, for two samples whose ids name one output path.
+    With images copied or linked, a sample whose image file is missing is a Skip."""
     opts = opts or WriteOptions()
     if not (fmt == "cornell" and opts.naming == "cornell"):  # that naming renumbers
         _distinct_paths(ds)
-    return get(fmt).write(ds, Path(out), opts)
+    ds, missing = unplaced(ds, opts.images)
+    rep = get(fmt).write(ds, Path(out), opts)
+    rep.skips[:0] = missing
+    return rep
 
 
 def _distinct_paths(ds: Dataset) -> None:
