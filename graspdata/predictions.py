@@ -12,7 +12,8 @@ The JSON file (``docs/score.md``)::
 ``angle_convention`` names another one of :mod:`graspdata.angles`. ``h`` may be left out only
 when a default jaw ratio is given (h = ratio · w). ``score`` is optional: without one, the file
 order ranks an image's grasps, and either all grasps of an entry have a score or none has.
-``meta`` (top level) is free-form and ignored. Every other problem is a DataError that names
+``meta`` (top level) and a grasp's ``pose`` (``graspdata predict --intrinsics``) are
+free-form and ignored. Every other problem is a DataError that names
 the entry (its 0-based index and image) and grasp.
 """
 
@@ -34,6 +35,7 @@ TOP_KEYS = {"predictions", "angle_convention", "meta"}
 ENTRY_KEYS = {"image", "grasps"}
 GRASP_FIELDS = ("x", "y", "w", "h", "theta", "score")
 REQUIRED = ("x", "y", "w", "theta")
+IGNORED_GRASP_KEYS = {"pose"}
 
 
 @dataclass
@@ -124,7 +126,7 @@ def _entry(path: Path, i: int, item, conv: str, default_jaw: float | None) -> En
         at = f"{where}, grasp {j}"
         if not isinstance(g, dict):
             raise DataError(f"{at}: expected an object with x, y, w, h, theta, score", path)
-        bad = sorted(set(g) - set(GRASP_FIELDS))
+        bad = sorted(set(g) - set(GRASP_FIELDS) - IGNORED_GRASP_KEYS)
         if bad:
             raise DataError(
                 f"{at}: unknown field {bad[0]!r} (expected {', '.join(GRASP_FIELDS)})", path

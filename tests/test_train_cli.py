@@ -289,3 +289,66 @@ def test_mismatched_backbone_weights_on_the_command_line(sample_data, tmp_path):
     )
     assert code == 1 and "r50.pth: weights do not match torchvision's resnet18" in out
     assert "unexpected: layer1.0.conv3.weight" in out and "missing" in out
+
+
+def with_depth(sample_data: Path, dst: Path, z: float = 0.7) -> Path:
+    """A copy of sample_data/cornell with a flat float32 depth plane (z metres) per sample,
+    named as Cornell's depth files (pcdNNNNd.tiff)."""
+    import cv2
+    import numpy as np
+
+    shutil.copytree(sample_data / "cornell", dst)
+    for png in dst.glob("pcd*r.png"):
+        h, w = cv2.imread(str(png)).shape[:2]
+        cv2.imwrite(str(dst / png.name.replace("r.png", "d.tiff")), np.full((h, w), z, np.float32))
+    return dst
+
+
+def test_predict_with_intrinsics_writes_poses_that_score_ignores(smoke_run, sample_data, tmp_path):
+    import cv2
+    import numpy as np
+
+    data = with_depth(sample_data, tmp_path / "data")
+    cv2.imwrite(str(data / "pcd0003d.tiff"), np.zeros((240, 320), np.float32))  # all holes
+    K = tmp_path / "K.json"
+    K.write_text(json.dumps({"fx": 300, "fy": 300, "cx": 159.5, "cy": 119.5}))
+    T = tmp_path / "T.json"
+    T.write_text(
+        json.dumps({"camera_to_base": [[1, 0, 0, 0.5], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]})
+    )
+    preds = tmp_path / "preds.json"
+    args = ("predict", smoke_run / "best.pt", data, "--top-k", "3", "--threads", "1")
+    code, out = run_cli(*args, "--out", preds, "--intrinsics", K, "--json")
+    assert code == 0, out
+    doc = json.loads(preds.read_text())
+    assert doc["meta"]["pose"] == {
+        "frame": "camera",
+        "without_pose": {"no valid depth inside the rectangle": 3},
+    }
+    for e in doc["predictions"]:
+        for g in e["grasps"]:
+            p = g["pose"]
+            if e["image"] == "pcd0003":
+                assert p is None
+                continue
+            # by hand: X = (x − cx)·Z/f, Y = (y − cy)·Z/f, Z = 0.7, width = w·Z/f
+            assert p["position"] == pytest.approx(
+                [(g["x"] - 159.5) * 0.7 / 300, (g["y"] - 119.5) * 0.7 / 300, 0.7]
+            )
+            assert p["width"] == pytest.approx(g["w"] * 0.7 / 300)
+            assert p["yaw"] == pytest.approx(g["theta"], abs=1e-9)
+    code, out = run_cli("score", preds, "--gt", data, "--json")
+    assert code == 0, out
+    # the extrinsics shift x by 0.5 m in the base frame
+    code, out = run_cli(*args, "--out", tmp_path / "b.json", "--intrinsics", K, "--extrinsics", T)
+    assert code == 0, out
+    base = json.loads((tmp_path / "b.json").read_text())
+    g0, b0 = doc["predictions"][0]["grasps"][0]["pose"], base["predictions"][0]["grasps"][0]["pose"]
+    assert b0["frame"] == "base" and b0["position"] == pytest.approx(
+        [g0["position"][0] + 0.5, *g0["position"][1:]]
+    )
+    # images alone have no depth: a clear error naming the sample
+    code, out = run_cli(
+        *args[:2], data / "pcd0000r.png", "--out", tmp_path / "c.json", "--intrinsics", K
+    )
+    assert code == 1 and "sample 'pcd0000r.png' has no depth file" in out, out

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections import Counter
 from pathlib import Path
 
 import click
@@ -249,6 +250,17 @@ def train(
     "--batch", type=click.IntRange(1), default=8, show_default=True, help="Images per forward pass."
 )
 @click.option("--threads", type=click.IntRange(1), help="torch CPU threads.")
+@click.option(
+    "--intrinsics",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Camera intrinsics JSON (fx, fy, cx, cy, depth_scale): add a gripper pose to every "
+    "grasp from the samples' depth images (docs/train.md).",
+)
+@click.option(
+    "--extrinsics",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="JSON with a 4×4 camera_to_base transform: poses in the robot's base frame.",
+)
 @click.option("--overwrite", is_flag=True, help="Replace an existing --out file.")
 @json_option
 @handle_errors
@@ -261,6 +273,8 @@ def predict(
     threshold,
     batch,
     threads,
+    intrinsics,
+    extrinsics,
     overwrite,
     as_json,
 ) -> None:
@@ -268,11 +282,21 @@ def predict(
 
     Writes {"predictions": [{"image": ID, "grasps": [{"x", "y", "w", "h", "theta",
     "score"}]}]} in original image pixels, θ in radians (clockwise on screen, [0, π)). ID is
-    the sample id for a dataset, the image path relative to INPUTS for images.
+    the sample id for a dataset, the image path relative to INPUTS for images. With
+    --intrinsics every grasp also gets a "pose" (null where its rectangle has no valid depth).
     """
     if out.exists() and not overwrite:
         raise UsageError(f"output {out} exists (use --overwrite to replace it)")
+    if extrinsics is not None and intrinsics is None:
+        raise UsageError("--extrinsics needs --intrinsics")
     items = _inputs(inputs, fmt)
+    K = T = None
+    if intrinsics is not None:
+        from ..pose import read_extrinsics, read_intrinsics
+
+        K = read_intrinsics(intrinsics)
+        T = read_extrinsics(extrinsics) if extrinsics is not None else None
+        _need_depth(items, inputs, "gripper poses")
     import torch
 
     from ..outputs import atomic_write_text
@@ -294,39 +318,66 @@ def predict(
 
     preds = predict_batches(
         model,
-        image_batches(items, int(ckpt["input_size"]), batch, progress),
+        image_batches(
+            [(sid, img) for sid, img, _ in items], int(ckpt["input_size"]), batch, progress
+        ),
         k=top_k,
         threshold=threshold,
         device=device,
     )
-    doc = {
-        "predictions": [
+    entries, missing = [], Counter()
+    depth_of = {sid: d for sid, _, d in items}
+    for sid, g in preds.items():
+        rows = [
             {
-                "image": sid,
-                "grasps": [
-                    {
-                        "x": float(g.x[i]),
-                        "y": float(g.y[i]),
-                        "w": float(g.w[i]),
-                        "h": float(g.h[i]),
-                        "theta": float(g.theta[i]),
-                        "score": float(g.score[i]),
-                    }
-                    for i in range(len(g))
-                ],
+                "x": float(g.x[i]),
+                "y": float(g.y[i]),
+                "w": float(g.w[i]),
+                "h": float(g.h[i]),
+                "theta": float(g.theta[i]),
+                "score": float(g.score[i]),
             }
-            for sid, g in preds.items()
+            for i in range(len(g))
         ]
-    }
+        if K is not None:
+            from ..pose import sample_poses
+
+            poses = sample_poses(g, depth_of[sid], K, T)
+            for i, row in enumerate(rows):
+                row["pose"] = poses.to_json(i)
+            missing.update(r for r in poses.reason if r)
+        entries.append({"image": sid, "grasps": rows})
+    doc: dict = {"predictions": entries}
+    if K is not None:
+        frame = "base" if T is not None else "camera"
+        doc["meta"] = {"pose": {"frame": frame, "without_pose": dict(missing)}}
     atomic_write_text(out, json.dumps(doc, indent=1) + "\n")
-    n = sum(len(e["grasps"]) for e in doc["predictions"])
-    click.echo(f"wrote {n} grasps for {len(preds)} images to {out}", err=True)
+    n = sum(len(e["grasps"]) for e in entries)
+    msg = f"wrote {n} grasps for {len(preds)} images to {out}"
+    if K is not None:
+        msg += f"; {n - missing.total()} with a pose ({frame} frame)"
+        msg += "".join(f"; {c} without: {r}" for r, c in sorted(missing.items()))
+    click.echo(msg, err=True)
     if as_json:
-        echo_json({"images": len(preds), "grasps": n, "out": str(out)})
+        res = {"images": len(preds), "grasps": n, "out": str(out)}
+        if K is not None:
+            res["without_pose"] = dict(missing)
+        echo_json(res)
 
 
-def _inputs(path: Path, fmt: str | None) -> list[tuple[str, Path]]:
-    """(id, image path) pairs: a dataset's samples, or image files."""
+def _need_depth(items: list[tuple[str, Path, Path | None]], inputs: Path, what: str) -> None:
+    """DataError naming the first sample without a depth file."""
+    lost = [sid for sid, _, d in items if d is None]
+    if lost:
+        raise DataError(
+            f"{what} need depth images: sample {lost[0]!r} has no depth file "
+            f"({len(lost)} of {len(items)} such; images alone carry none)",
+            inputs,
+        )
+
+
+def _inputs(path: Path, fmt: str | None) -> list[tuple[str, Path, Path | None]]:
+    """(id, image path, depth path or None): a dataset's samples, or image files."""
     if fmt is None:
         if path.is_file() and path.suffix.lower() in IMAGE_SUFFIXES:
             fmt = "images"
@@ -342,9 +393,9 @@ def _inputs(path: Path, fmt: str | None) -> list[tuple[str, Path]]:
             raise DataError(f"sample {lost[0]!r} has no image file ({len(lost)} such)", path)
         if not ds.samples:
             raise DataError("no samples found", path)
-        return [(s.id, Path(s.image)) for s in ds.samples]
+        return [(s.id, Path(s.image), s.depth and Path(s.depth)) for s in ds.samples]
     if path.is_file():
-        return [(path.name, path)]
+        return [(path.name, path, None)]
     files = sorted(
         p
         for p in path.rglob("*")
@@ -352,4 +403,4 @@ def _inputs(path: Path, fmt: str | None) -> list[tuple[str, Path]]:
     )
     if not files:
         raise DataError(f"no images ({', '.join(IMAGE_SUFFIXES)}) and no dataset found", path)
-    return [(p.relative_to(path).as_posix(), p) for p in files]
+    return [(p.relative_to(path).as_posix(), p, None) for p in files]
