@@ -58,6 +58,7 @@ def test_train_predict_score_end_to_end(smoke_run, sample_data, tmp_path):
         "decoder": "gsconv",
         "angle_encoding": "sincos",
         "head_channels": 64,
+        "channels": "rgb",
     }
     rows = (smoke_run / "log.csv").read_text().splitlines()
     assert rows[0].startswith("epoch,step,time_s,lr,loss,hm,off,size,angle,val_acc")
@@ -352,3 +353,40 @@ def test_predict_with_intrinsics_writes_poses_that_score_ignores(smoke_run, samp
         *args[:2], data / "pcd0000r.png", "--out", tmp_path / "c.json", "--intrinsics", K
     )
     assert code == 1 and "sample 'pcd0000r.png' has no depth file" in out, out
+
+
+def test_init_starts_a_new_run_from_a_checkpoint(smoke_run, sample_data, tmp_path):
+    run = tmp_path / "warm"
+    args = ("train", sample_data / "cornell", "--preset", "smoke", "--threads", "1")
+    code, out = run_cli(
+        *args, "--out", run, "--init", smoke_run / "best.pt", "--epochs", "1", "--lr", "1e-12",
+        "--no-augment",
+    )  # fmt: skip
+    assert code == 0, out
+    log = json.loads((run / "log.json").read_text())
+    assert log["epochs"] == 1 and log["config"]["init"] == str(smoke_run / "best.pt")
+    # with a vanishing learning rate every parameter (heads too) is still the checkpoint's;
+    # BatchNorm running statistics are buffers, not parameters, and move regardless
+    src = torch.load(smoke_run / "best.pt", weights_only=True)["state_dict"]
+    new = torch.load(run / "best.pt", weights_only=True)["state_dict"]
+    params = [k for k in src if not k.endswith(("running_mean", "running_var", "batches_tracked"))]
+    assert any(k.startswith("heads.") for k in params)
+    assert max(float((new[k] - src[k]).abs().max()) for k in params) < 1e-9
+    # a from-scratch run with the same seed does not start there
+    code, out = run_cli(*args, "--out", tmp_path / "cold", "--epochs", "1", "--lr", "1e-12")
+    cold = torch.load(tmp_path / "cold" / "best.pt", weights_only=True)["state_dict"]
+    assert max(float((cold[k] - src[k]).abs().max()) for k in params) > 1e-3
+
+    # another architecture: a clear error listing what differs, nothing trained
+    code, out = run_cli(
+        *args, "--out", tmp_path / "x", "--init", smoke_run / "best.pt", "--angle-encoding", "theta"
+    )
+    assert code == 1 and "best.pt: cannot start from this checkpoint, another architecture" in out
+    assert "angle_encoding sincos (this run: theta)" in out and not (tmp_path / "x").exists()
+    # not a run checkpoint; and --init with --resume
+    bare = tmp_path / "bare.pt"
+    torch.save({"conv1.weight": torch.zeros(64, 3, 7, 7)}, bare)
+    code, out = run_cli(*args, "--out", tmp_path / "y", "--init", bare)
+    assert code == 1 and "not a graspdata G-RCenterNet checkpoint" in out
+    code, out = run_cli(*args, "--out", run, "--init", smoke_run / "best.pt", "--resume")
+    assert code == 2 and "init is for new runs" in out

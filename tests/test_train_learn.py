@@ -48,7 +48,7 @@ def test_overfit_four_synthetic_scenes(tmp_path):
 
     ck = load_checkpoint(tmp_path / "run" / "best.pt")
     model = model_from_checkpoint(ck, "best.pt")
-    items = [(s.id, s.image) for s in ds.samples]
+    items = [(s.id, s.image, s.depth) for s in ds.samples]
     preds = predict_batches(model, image_batches(items, 128, 4), k=5)
     rep = metrics.score({s.id: s.grasps for s in ds.samples}, preds)
     assert rep.images == 4 and rep.accuracy == 1.0, rep.correct

@@ -69,9 +69,21 @@ def _read(path: Path, fmt: str | None, what: str):
     help="theta: regress θ directly (the paper); sincos: (cos 2θ, sin 2θ), continuous.",
 )
 @click.option(
+    "--channels",
+    type=click.Choice(list(choices.CHANNELS)),
+    help="Network input: rgb (default), depth or rgbd (RGB then depth), from each sample's "
+    "depth file; recorded in the checkpoint for predict.",
+)
+@click.option(
     "--backbone-weights",
     type=click.Path(exists=True, dir_okay=False),
     help="A local torchvision ImageNet state dict for the backbone (strict keys).",
+)
+@click.option(
+    "--init",
+    type=click.Path(exists=True, dir_okay=False),
+    help="Start from all the weights (heads too) of a graspdata checkpoint of the same "
+    "architecture; a new run, unlike --resume.",
 )
 @click.option(
     "--input-size",
@@ -296,7 +308,7 @@ def predict(
 
         K = read_intrinsics(intrinsics)
         T = read_extrinsics(extrinsics) if extrinsics is not None else None
-        _need_depth(items, inputs, "gripper poses")
+        _need_depth(items, inputs, "gripper poses need")
     import torch
 
     from ..outputs import atomic_write_text
@@ -312,15 +324,16 @@ def predict(
     device = "cuda" if torch.cuda.is_available() else "cpu"
     ckpt = load_checkpoint(checkpoint)
     model = model_from_checkpoint(ckpt, checkpoint, device)
+    channels = model.config.channels
+    if channels != "rgb":
+        _need_depth(items, inputs, f"this checkpoint's {channels} input needs")
 
     def progress(n: int) -> None:
         click.echo(f"  {n}/{len(items)} images", err=True)
 
     preds = predict_batches(
         model,
-        image_batches(
-            [(sid, img) for sid, img, _ in items], int(ckpt["input_size"]), batch, progress
-        ),
+        image_batches(items, int(ckpt["input_size"]), batch, progress, channels),
         k=top_k,
         threshold=threshold,
         device=device,
@@ -370,7 +383,7 @@ def _need_depth(items: list[tuple[str, Path, Path | None]], inputs: Path, what: 
     lost = [sid for sid, _, d in items if d is None]
     if lost:
         raise DataError(
-            f"{what} need depth images: sample {lost[0]!r} has no depth file "
+            f"{what} depth images: sample {lost[0]!r} has no depth file "
             f"({len(lost)} of {len(items)} such; images alone carry none)",
             inputs,
         )

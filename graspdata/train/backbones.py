@@ -7,7 +7,8 @@ downloaded. The classifier (``fc`` / ``classifier``) is not built: its keys in a
 the only ones :func:`load_backbone_weights` lets through unused.
 
 Each backbone exposes ``stem(x)`` (stride 4 for ResNet, 2 for MobileNetV2), ``body(x)`` (the rest,
-to stride 32), ``stem_channels`` and ``out_channels``.
+to stride 32), ``stem_channels``, ``out_channels`` and ``first_conv`` (the state-dict key of the
+first convolution, whose input channels are ``in_channels``: 3, or 1 / 4 with depth).
 """
 
 from __future__ import annotations
@@ -75,12 +76,14 @@ _RESNET = {
 
 
 class ResNet(nn.Module):
-    def __init__(self, name: str):
+    first_conv = "conv1.weight"
+
+    def __init__(self, name: str, in_channels: int = 3):
         super().__init__()
         block, layers = _RESNET[name]
         self.name = name
         self.inplanes = 64
-        self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
+        self.conv1 = nn.Conv2d(in_channels, 64, 7, 2, 3, bias=False)
         self.bn1 = nn.BatchNorm2d(64)
         self.relu = nn.ReLU(inplace=True)
         self.maxpool = nn.MaxPool2d(3, 2, 1)
@@ -153,10 +156,12 @@ _MBV2 = (
 
 
 class MobileNetV2(nn.Module):
-    def __init__(self):
+    first_conv = "features.0.0.weight"
+
+    def __init__(self, in_channels: int = 3):
         super().__init__()
         self.name = "mobilenet_v2"
-        feats: list[nn.Module] = [_conv_bn_act(3, 32, 3, 2)]
+        feats: list[nn.Module] = [_conv_bn_act(in_channels, 32, 3, 2)]
         cin = 32
         for t, c, n, s in _MBV2:
             for i in range(n):
@@ -187,11 +192,11 @@ def _init(m: nn.Module) -> None:
             nn.init.zeros_(mod.bias)
 
 
-def build_backbone(name: str) -> nn.Module:
+def build_backbone(name: str, in_channels: int = 3) -> nn.Module:
     if name in _RESNET:
-        return ResNet(name)
+        return ResNet(name, in_channels)
     if name == "mobilenet_v2":
-        return MobileNetV2()
+        return MobileNetV2(in_channels)
     raise UsageError(f"unknown backbone {name!r}; known: {', '.join(BACKBONES)}")
 
 
@@ -202,6 +207,10 @@ def load_backbone_weights(backbone: nn.Module, path: Path) -> None:
     absent (old torchvision checkpoints have none). The only keys allowed beyond the backbone's
     are the classifier's (``fc.*`` / ``classifier.*``). A ``{"state_dict": ...}`` wrapper is
     unwrapped; a ``module.`` (DataParallel) prefix is not stripped — it is a mismatch.
+
+    RGB weights load into a backbone with depth input: the depth filter of the first
+    convolution starts as the mean of its three RGB filters (RGB-D: RGB filters kept, depth
+    appended; depth alone: the mean only).
     """
     path = Path(path)
     try:
@@ -215,6 +224,16 @@ def load_backbone_weights(backbone: nn.Module, path: Path) -> None:
     if not isinstance(sd, dict) or not all(isinstance(v, torch.Tensor) for v in sd.values()):
         raise DataError("not a state dict (a mapping of parameter names to tensors)", path)
     own = backbone.state_dict()
+    first = backbone.first_conv
+    if first in sd and sd[first].ndim == 4 and sd[first].shape[1] == 3:
+        rgb = sd[first]
+        depth = rgb.mean(dim=1, keepdim=True)
+        sd = {
+            **sd,
+            first: {1: depth, 3: rgb, 4: torch.cat([rgb, depth], dim=1)}.get(
+                own[first].shape[1], rgb
+            ),
+        }
     family = "mobilenet" if backbone.name.startswith("mobilenet") else "resnet"
     extra_ok = CLASSIFIER_PREFIXES[family]
     missing = [k for k in own if k not in sd and not k.endswith("num_batches_tracked")]

@@ -6,3 +6,5 @@ DECODERS = ("conv", "gsconv")
 ANGLE_ENCODINGS = ("theta", "sincos")
 PRESETS = ("paper", "smoke", "synthetic")
 SPLITS = ("image", "object", "none")
+#: Network input channels: RGB, depth, or RGB then depth.
+CHANNELS = {"rgb": 3, "depth": 1, "rgbd": 4}

@@ -7,6 +7,12 @@ Points map with cv2's pixel-centre convention, x' = (x + ½)·s_x − ½ + pad_x
 pixel's centre stays at the same pixel's centre); grasps map through their corners, so
 :meth:`Letterbox.inverse` is the exact inverse of :meth:`Letterbox.forward`. A non-square image
 thus keeps its aspect ratio; nothing is cropped.
+
+Depth (``channels`` ``depth`` or ``rgbd``) is normalised the GG-CNN / GR-ConvNet way: holes
+(0, negative or non-finite values) are filled with their OpenCV Navier–Stokes inpainting,
+then d ← clip(d − mean(d), −1, 1) (metres, per image). It is letterboxed with
+nearest-neighbour resampling and padded with 0 (the mean), and the augmentation moves it with
+the image's geometric steps only. The network input is RGB (ImageNet mean/std) then depth.
 """
 
 from __future__ import annotations
@@ -20,14 +26,19 @@ import torch
 from ..dataset import Sample
 from ..errors import DataError
 from ..schema import GraspSet
+from .choices import CHANNELS
 from .targets import TargetConfig, build_targets
 
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 STD = np.array([0.229, 0.224, 0.225], np.float32)
 PAD_VALUE = tuple(int(round(255 * m)) for m in MEAN)
 
-# augment(image HxWx3 uint8 RGB, grasps in its pixels, seed) -> (image, grasps); same size out
-Augment = Callable[[np.ndarray, GraspSet, int], tuple[np.ndarray, GraspSet]]
+# augment(image HxWx3 uint8 RGB, grasps in its pixels, seed, depth HxW or None)
+#   -> (image, grasps, depth); same size out
+Augment = Callable[
+    [np.ndarray, GraspSet, int, np.ndarray | None],
+    tuple[np.ndarray, GraspSet, np.ndarray | None],
+]
 
 
 @dataclass(frozen=True)
@@ -57,6 +68,21 @@ class Letterbox:
         small = cv2.resize(img, self.new, interpolation=interp) if self.new != (w, h) else img
         out = np.empty((self.size, self.size, 3), np.uint8)
         out[:] = PAD_VALUE
+        x0, y0 = self.pad
+        out[y0 : y0 + self.new[1], x0 : x0 + self.new[0]] = small
+        return out
+
+    def plane(self, d: np.ndarray) -> np.ndarray:
+        """A float map (depth) letterboxed with nearest-neighbour resampling, padded with 0."""
+        import cv2
+
+        h, w = d.shape[:2]
+        if (w, h) != self.src:
+            raise ValueError(f"depth is {w}×{h}, letterbox was fitted to {self.src}")
+        small = (
+            cv2.resize(d, self.new, interpolation=cv2.INTER_NEAREST) if self.new != (w, h) else d
+        )
+        out = np.zeros((self.size, self.size), np.float32)
         x0, y0 = self.pad
         out[y0 : y0 + self.new[1], x0 : x0 + self.new[0]] = small
         return out
@@ -94,14 +120,68 @@ def read_image(path) -> np.ndarray:
     return np.ascontiguousarray(img[..., ::-1])
 
 
-def to_tensor(img: np.ndarray) -> torch.Tensor:
-    x = (img.astype(np.float32) / 255.0 - MEAN) / STD
-    return torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))
+def read_depth(path) -> np.ndarray:
+    """H×W float32 depth, holes filled and normalised (see the module docstring); DataError
+    naming the file when it cannot be read or holds no valid value."""
+    from ..augment.io import read_plane
+    from ..pointcloud import inpaint_holes
+
+    d = read_plane(path, "depth").astype(np.float64)
+    hole = ~np.isfinite(d) | (d <= 0)
+    if hole.all():
+        raise DataError("depth image has no valid value (all 0, negative or NaN)", path)
+    if hole.any():
+        d[hole] = 0.0
+        d = inpaint_holes(d).astype(np.float64)
+    return np.clip(d - d.mean(), -1.0, 1.0).astype(np.float32)
+
+
+def load_frame(
+    sid: str,
+    image,
+    depth,
+    channels: str,
+    size: int,
+    expect: tuple[int, int] | None = None,
+    where=None,
+) -> tuple[np.ndarray | None, np.ndarray | None, Letterbox]:
+    """Read and letterbox what ``channels`` needs of one sample: (image S×S×3 uint8 or None,
+    depth S×S float32 or None, the letterbox). ``expect``: the (W, H) the annotation states.
+    DataError naming the file (or ``where`` and the sample) for a missing or mismatched one."""
+    img = d = None
+    if channels != "depth":
+        img = read_image(image)
+    if channels != "rgb":
+        if depth is None:
+            raise DataError(f"sample {sid!r} has no depth file ({channels} input needs one)", where)
+        d = read_depth(depth)
+    (h, w), src = (img if img is not None else d).shape[:2], image if img is not None else depth
+    if expect is not None and tuple(expect) != (w, h):
+        raise DataError(f"image is {w}×{h} but the annotation says {expect[0]}×{expect[1]}", src)
+    if img is not None and d is not None and d.shape != (h, w):
+        raise DataError(f"depth is {d.shape[1]}×{d.shape[0]} but the image is {w}×{h}", depth)
+    lb = Letterbox.fit(w, h, size)
+    return (
+        None if img is None else lb.image(img),
+        None if d is None else lb.plane(d),
+        lb,
+    )
+
+
+def to_tensor(img: np.ndarray | None, depth: np.ndarray | None = None) -> torch.Tensor:
+    """(C, S, S) float: RGB normalised with the ImageNet mean/std, then depth (as given)."""
+    parts = []
+    if img is not None:
+        parts.append(((img.astype(np.float32) / 255.0 - MEAN) / STD).transpose(2, 0, 1))
+    if depth is not None:
+        parts.append(np.asarray(depth, np.float32)[None])
+    return torch.from_numpy(np.ascontiguousarray(np.concatenate(parts, axis=0)))
 
 
 class GraspTorchDataset(torch.utils.data.Dataset):
-    """Items: ``image`` (3, S, S) float, the targets of :func:`build_targets` as tensors, and
-    ``index``. Letterboxed images are cached in memory (per worker) after the first read."""
+    """Items: ``image`` (C, S, S) float (C from ``channels``), the targets of
+    :func:`build_targets` as tensors, and ``index``. Letterboxed inputs are cached in memory
+    (per worker) after the first read."""
 
     def __init__(
         self,
@@ -111,15 +191,19 @@ class GraspTorchDataset(torch.utils.data.Dataset):
         augment: Augment | None = None,
         seed: int = 0,
         cache: bool = True,
+        channels: str = "rgb",
     ):
+        if channels not in CHANNELS:
+            raise ValueError(f"unknown channels {channels!r}; known: {', '.join(CHANNELS)}")
         self.samples = list(samples)
+        self.channels = channels
         self.size = size
         self.targets = targets
         self.augment = augment
         self.seed = seed
         self.epoch = 0
         self.cache = cache
-        self._images: dict[int, tuple[np.ndarray, Letterbox]] = {}
+        self._images: dict[int, tuple[np.ndarray | None, np.ndarray | None, Letterbox]] = {}
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -135,37 +219,35 @@ class GraspTorchDataset(torch.utils.data.Dataset):
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
 
-    def letterbox(self, i: int) -> tuple[np.ndarray, Letterbox]:
+    def letterbox(self, i: int) -> tuple[np.ndarray | None, np.ndarray | None, Letterbox]:
+        """(image or None, depth or None, letterbox) of sample ``i``: see :func:`load_frame`."""
         if i in self._images:
             return self._images[i]
         s = self.samples[i]
-        img = read_image(s.image)
-        h, w = img.shape[:2]
-        if s.size is not None and tuple(s.size) != (w, h):
-            raise DataError(
-                f"image is {w}×{h} but the annotation says {s.size[0]}×{s.size[1]}", s.image
-            )
-        lb = Letterbox.fit(w, h, self.size)
-        item = (lb.image(img), lb)
+        where = s.annotation or s.image
+        item = load_frame(s.id, s.image, s.depth, self.channels, self.size, s.size, where)
         if self.cache:
             self._images[i] = item
         return item
 
     def __getitem__(self, i: int) -> dict:
-        img, lb = self.letterbox(i)
+        img, depth, lb = self.letterbox(i)
         g = lb.forward(self.samples[i].grasps)
         if self.augment is not None:
             seed = int(np.random.SeedSequence([self.seed, self.epoch, i]).generate_state(1)[0])
-            img, g = self.augment(img, g, seed)
-            if img.shape[:2] != (self.size, self.size):
+            # depth alone still needs an image to carry through the pipeline
+            carrier = img if img is not None else np.zeros((self.size, self.size, 3), np.uint8)
+            carrier, g, depth = self.augment(carrier, g, seed, depth)
+            img = carrier if img is not None else None
+            if carrier.shape[:2] != (self.size, self.size):
                 raise DataError(
-                    f"the augmentation pipeline changed the image size to {img.shape[1]}×"
-                    f"{img.shape[0]}; it must keep {self.size}×{self.size}"
+                    f"the augmentation pipeline changed the image size to {carrier.shape[1]}×"
+                    f"{carrier.shape[0]}; it must keep {self.size}×{self.size}"
                 )
         out = self.size // self.targets.stride
         t = build_targets(g, (out, out), self.targets)
         item = {k: torch.from_numpy(v) for k, v in t.items()}
-        item["image"] = to_tensor(img)
+        item["image"] = to_tensor(img, depth)
         item["index"] = i
         return item
 
@@ -180,6 +262,8 @@ class GraspAugment:
 
         self.augmenter = GraspAugmenter(None if pipeline is None else load_pipeline(pipeline))
 
-    def __call__(self, img: np.ndarray, g: GraspSet, seed: int) -> tuple[np.ndarray, GraspSet]:
-        r = self.augmenter(img, g, seed=seed)
-        return r.image, r.grasps
+    def __call__(
+        self, img: np.ndarray, g: GraspSet, seed: int, depth: np.ndarray | None = None
+    ) -> tuple[np.ndarray, GraspSet, np.ndarray | None]:
+        r = self.augmenter(img, g, depth, seed=seed)
+        return r.image, r.grasps, r.depth

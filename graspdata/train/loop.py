@@ -33,8 +33,14 @@ from . import dist
 from .backbones import load_backbone_weights
 from .data import GraspAugment, GraspTorchDataset, to_tensor
 from .loss import total_loss
-from .model import STRIDE, GRCenterNet, load_model_state
-from .predict import CKPT_FORMAT, load_checkpoint, predict_batches, save_checkpoint
+from .model import STRIDE, GRCenterNet, ModelConfig, load_model_state
+from .predict import (
+    CKPT_FORMAT,
+    init_from_checkpoint,
+    load_checkpoint,
+    predict_batches,
+    save_checkpoint,
+)
 from .presets import TrainConfig
 from .targets import TargetConfig
 
@@ -118,8 +124,8 @@ def evaluate(
             items = [ds.letterbox(j) for j in idx]
             yield (
                 [ds.samples[j].id for j in idx],
-                torch.stack([to_tensor(im) for im, _ in items]),
-                [lb for _, lb in items],
+                torch.stack([to_tensor(im, d) for im, d, _ in items]),
+                [lb for _, _, lb in items],
             )
 
     cuda = info.device.startswith("cuda")
@@ -211,6 +217,10 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
     model = GRCenterNet(cfg.model)
     if cfg.backbone_weights:
         load_backbone_weights(model.backbone, Path(cfg.backbone_weights))
+    if cfg.init and resume:
+        raise UsageError("a resumed run continues from its own last.pt: init is for new runs")
+    if cfg.init:
+        init_from_checkpoint(model, Path(cfg.init))
     model.to(info.device)
     if cfg.channels_last and cuda:
         model = model.to(memory_format=torch.channels_last)
@@ -219,7 +229,10 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
     state = RunState(history=[])
     if resume:
         ck = load_checkpoint(out / "last.pt")
-        if ck["model_config"] != cfg.model.to_dict() or ck["input_size"] != cfg.input_size:
+        if (
+            ModelConfig.from_dict(ck["model_config"]) != cfg.model
+            or ck["input_size"] != cfg.input_size
+        ):
             raise UsageError(
                 f"--resume: {out / 'last.pt'} was trained as {ck['model_config']} at "
                 f"{ck['input_size']} px; this command asks for {cfg.model.to_dict()} at "
@@ -244,8 +257,11 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
 
     tcfg = TargetConfig(STRIDE, cfg.max_objects, angle_encoding=cfg.model.angle_encoding)
     aug = GraspAugment(cfg.augment_pipeline) if cfg.augment else None
-    train_ds = GraspTorchDataset(train_samples, cfg.input_size, tcfg, aug, cfg.seed)
-    val_ds = GraspTorchDataset(val_samples, cfg.input_size, tcfg) if val_samples else None
+    ch = cfg.model.channels
+    train_ds = GraspTorchDataset(train_samples, cfg.input_size, tcfg, aug, cfg.seed, channels=ch)
+    val_ds = (
+        GraspTorchDataset(val_samples, cfg.input_size, tcfg, channels=ch) if val_samples else None
+    )
     if cfg.cache:
         for name, d in (("training", train_ds), ("validation", val_ds)):
             if d is not None:
@@ -270,7 +286,7 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
         atomic_write_text(out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
     say(
         f"training {cfg.model.backbone} / {cfg.model.attention} / {cfg.model.decoder} / "
-        f"{cfg.model.angle_encoding} at {cfg.input_size} px on {len(train_ds)} images"
+        f"{cfg.model.angle_encoding} / {ch} at {cfg.input_size} px on {len(train_ds)} images"
         + (f", validating on {len(val_ds)}" if val_ds else ", no validation")
         + (f" ({dropped_val} without positive grasps left out)" if dropped_val else "")
         + f"; {info.world} process(es) on {info.device}, {torch.get_num_threads()} threads"

@@ -20,6 +20,7 @@ from torch import nn
 from ..errors import DataError
 from .attention import ATTENTIONS, build_attention
 from .backbones import BACKBONES, build_backbone
+from .choices import CHANNELS
 from .decoder import DECODERS, Decoder
 from .heads import Heads
 
@@ -33,6 +34,7 @@ class ModelConfig:
     decoder: str = "gsconv"
     angle_encoding: str = "theta"
     head_channels: int = 64
+    channels: str = "rgb"  # network input: rgb (3), depth (1) or rgbd (4, RGB then depth)
 
     def __post_init__(self) -> None:
         for name, value, known in (
@@ -40,9 +42,14 @@ class ModelConfig:
             ("attention", self.attention, ATTENTIONS),
             ("decoder", self.decoder, DECODERS),
             ("angle_encoding", self.angle_encoding, ("theta", "sincos")),
+            ("channels", self.channels, CHANNELS),
         ):
             if value not in known:
                 raise ValueError(f"unknown {name} {value!r}; known: {', '.join(known)}")
+
+    @property
+    def in_channels(self) -> int:
+        return CHANNELS[self.channels]
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -57,7 +64,7 @@ class GRCenterNet(nn.Module):
     def __init__(self, config: ModelConfig):
         super().__init__()
         self.config = config
-        self.backbone = build_backbone(config.backbone)
+        self.backbone = build_backbone(config.backbone, config.in_channels)
         self.att_stem = build_attention(config.attention, self.backbone.stem_channels)
         self.att_out = build_attention(config.attention, self.backbone.out_channels)
         self.decoder = Decoder(self.backbone.out_channels, config.decoder)

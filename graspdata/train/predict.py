@@ -12,7 +12,7 @@ import torch
 from ..errors import DataError, UsageError
 from ..outputs import atomic_write_bytes
 from ..schema import GraspSet
-from .data import Letterbox, read_image, to_tensor
+from .data import Letterbox, load_frame, to_tensor
 from .decode import decode
 from .model import STRIDE, GRCenterNet, ModelConfig, load_model_state
 
@@ -42,15 +42,31 @@ def load_checkpoint(path: Path) -> dict:
     return ckpt
 
 
-def model_from_checkpoint(ckpt: dict, source: str | Path, device: str = "cpu") -> GRCenterNet:
-    """Build the architecture the checkpoint names and load its weights into it."""
+def checkpoint_config(ckpt: dict, source: str | Path) -> ModelConfig:
+    """The architecture a checkpoint names (DataError when it names none)."""
     try:
-        config = ModelConfig.from_dict(ckpt["model_config"])
+        return ModelConfig.from_dict(ckpt["model_config"])
     except (KeyError, TypeError, ValueError) as e:
         raise DataError(f"checkpoint has no valid model config ({e})", source) from e
-    model = GRCenterNet(config)
+
+
+def model_from_checkpoint(ckpt: dict, source: str | Path, device: str = "cpu") -> GRCenterNet:
+    """Build the architecture the checkpoint names and load its weights into it."""
+    model = GRCenterNet(checkpoint_config(ckpt, source))
     load_model_state(model, ckpt["state_dict"], str(source))
     return model.to(device).eval()
+
+
+def init_from_checkpoint(model: GRCenterNet, path: Path) -> None:
+    """Start ``model`` from all the weights (heads included) of a graspdata checkpoint of the
+    same architecture; DataError listing what differs otherwise. Input size may differ."""
+    ckpt = load_checkpoint(path)
+    other = checkpoint_config(ckpt, path)
+    if other != model.config:
+        a, b = other.to_dict(), model.config.to_dict()
+        diff = ", ".join(f"{k} {a[k]} (this run: {b[k]})" for k in a if a[k] != b[k])
+        raise DataError(f"cannot start from this checkpoint, another architecture: {diff}", path)
+    load_model_state(model, ckpt["state_dict"], str(path))
 
 
 @torch.no_grad()
@@ -93,20 +109,21 @@ def content_mask(lbs: Sequence[Letterbox], hm: torch.Tensor) -> torch.Tensor:
 
 
 def image_batches(
-    items: Sequence[tuple[str, Path]],
+    items: Sequence[tuple[str, Path | None, Path | None]],
     size: int,
     batch: int,
     progress: Callable[[int], None] | None = None,
+    channels: str = "rgb",
 ):
-    """Read, letterbox and batch (id, image path) pairs."""
+    """Read, letterbox and batch (id, image path, depth path or None) triples: the channels
+    the model takes (see :func:`graspdata.train.data.load_frame`)."""
     for i in range(0, len(items), batch):
         chunk = items[i : i + batch]
         ids, xs, lbs = [], [], []
-        for sid, path in chunk:
-            img = read_image(path)
-            lb = Letterbox.fit(img.shape[1], img.shape[0], size)
+        for sid, path, depth in chunk:
+            img, d, lb = load_frame(sid, path, depth, channels, size, where=path or depth)
             ids.append(sid)
-            xs.append(to_tensor(lb.image(img)))
+            xs.append(to_tensor(img, d))
             lbs.append(lb)
         if progress is not None:
             progress(i + len(chunk))

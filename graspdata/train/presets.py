@@ -39,6 +39,7 @@ class TrainConfig:
     channels_last: bool = True  # CUDA only
     time_limit_min: float | None = None
     backbone_weights: str | None = None
+    init: str | None = None  # a graspdata checkpoint whose weights (heads too) start the run
     log_every: int = 20
 
     def __post_init__(self) -> None:
@@ -48,6 +49,11 @@ class TrainConfig:
             raise UsageError(str(e)) from None
         if self.batch_size < 1 or self.epochs < 1 or self.lr <= 0:
             raise UsageError("batch size and epochs must be ≥ 1 and the learning rate > 0")
+        if self.init and self.backbone_weights:
+            raise UsageError(
+                "give backbone weights or an init checkpoint, not both: the checkpoint holds "
+                "the backbone too"
+            )
         if self.schedule not in ("constant", "cosine"):
             raise UsageError(f"unknown schedule {self.schedule!r}; known: constant, cosine")
 
