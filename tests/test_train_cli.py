@@ -189,7 +189,7 @@ def test_help_does_not_import_torch():
         "import sys\n"
         "from click.testing import CliRunner\n"
         "from graspdata.cli import main\n"
-        "for c in (['--help'], ['train', '--help'], ['predict', '--help']):\n"
+        "for c in (['--help'], ['train', '--help'], ['predict', '--help'], ['export', '--help']):\n"
         "    assert CliRunner().invoke(main, c).exit_code == 0\n"
         "assert 'torch' not in sys.modules, 'torch imported'\n"
     )

@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "cornell": ("graspdata.cli.cornell:cornell", "Cornell helpers (depth from point clouds)."),
     "train": ("graspdata.cli.train:train", "Train the reference G-RCenterNet detector."),
     "predict": ("graspdata.cli.train:predict", "Predict grasps with a trained checkpoint."),
+    "export": ("graspdata.cli.export:export", "Export a trained checkpoint to ONNX."),
 }
 
 
