@@ -164,3 +164,24 @@ def test_sample_without_depth_is_a_one_line_error(sample_data, tmp_path):
     assert (
         last.startswith("error: ") and "pcd0005cpos.txt: sample 'pcd0005' has no depth file" in last
     )
+
+
+def test_dataloader_workers_give_the_same_run(sample_data, tmp_path):
+    # 2 worker processes load, augment and batch exactly what the main process would: the
+    # per-sample augmentation seed depends on (seed, epoch, index) only, so the weights agree
+    data = with_depth(sample_data, tmp_path / "d")
+    for f in data.iterdir():
+        if int(f.name[3:7]) >= 4:  # keep pcd0000-0003: 2 steps of 2
+            f.unlink()
+    states = []
+    for workers in ("0", "2"):
+        run = tmp_path / f"run{workers}"
+        code, out = run_cli(
+            "train", data, "--out", run, "--preset", "smoke", "--channels", "rgbd",
+            "--input-size", "64", "--epochs", "1", "--batch", "2", "--split", "none",
+            "--threads", "1", "--workers", workers,
+        )  # fmt: skip
+        assert code == 0, out
+        states.append(torch.load(run / "last.pt", weights_only=True)["state_dict"])
+    a, b = states
+    assert max(float((a[k].double() - b[k].double()).abs().max()) for k in a) < 1e-5
