@@ -8,8 +8,19 @@
 2. Real: the Jacquard sample scenes in ../shared/corpus/jacquard (scenes 0–1 of each object
    train, scene 2 validates), letterboxed 1024 → --jacquard-size, with augmentation.
 
+3. ``--real cornell``: a real Cornell release folder (--cornell, default
+   ../shared/corpus/cornell-release/01: 50 images), image-wise 5-fold cross-validation with
+   the same CPU-time budget for every fold (--fold-seconds, the process's CPU time, so a
+   shared machine's load does not change the compute), augmentation on. Prints each fold's
+   final held-out accuracy (the last evaluation, not the best one: choosing the best epoch on
+   the held-out images would flatter it) and the mean for: RGB from scratch; RGB warm-started
+   (--init) from a synthetic pretraining run (--pretrain-seconds on --pretrain-scenes
+   ``graspdata synth`` scenes); RGB-D, and RGB on the same images, where only some samples
+   have depth (the release folder 01 has pcdNNNNd.tiff for 10 of its 50 images).
+
     python bench/bench_train.py [--minutes 20] [--encodings sincos,theta] [--skip-jacquard]
     python bench/bench_train.py --quick      # a 2-minute check that everything runs
+    python bench/bench_train.py --real cornell [--cornell DIR] [--fold-seconds 600]
 """
 
 from __future__ import annotations
@@ -30,6 +41,7 @@ from graspdata.train.presets import preset
 
 REPO = Path(__file__).resolve().parents[1]
 JACQUARD = REPO.parent / "shared" / "corpus" / "jacquard"
+CORNELL = REPO.parent / "shared" / "corpus" / "cornell-release" / "01"
 
 
 def curve_printer(t_start: float):
@@ -152,6 +164,87 @@ def jacquard(args, work: Path) -> None:
     )
 
 
+def real_cornell(args, work: Path) -> None:
+    from graspdata.train.splits import kfold
+
+    ds = converters.read(args.cornell)
+    samples = ds.samples
+    with_depth = [s for s in samples if s.depth is not None]
+    print(
+        f"\ncornell: {args.cornell}: {len(samples)} images ({len(with_depth)} with depth), "
+        f"{ds.n_grasps} grasps; {args.folds}-fold image-wise, {args.fold_seconds:.0f} CPU-s "
+        f"per fold, {args.real_size} px, ResNet18 / eca-cbam / gsconv / sincos, batch 8, "
+        "augmentation on",
+        flush=True,
+    )
+
+    def cfg(**kw):
+        return preset(
+            "synthetic",
+            input_size=args.real_size,
+            batch_size=8,
+            epochs=100000,
+            augment=True,
+            time_limit_min=args.fold_seconds / 60,
+            time_clock="cpu",
+            log_every=0,
+            threads=args.threads,
+            **kw,
+        )
+
+    init = None
+    if not args.skip_warm:
+        t = time.perf_counter()
+        syn = synth_dataset(work / "pretrain", args.pretrain_scenes, seed=0, size=(640, 480))
+        pre = preset(
+            "synthetic",
+            input_size=args.real_size,
+            batch_size=8,
+            epochs=100000,
+            time_limit_min=args.pretrain_seconds / 60,
+            time_clock="cpu",
+            log_every=0,
+            threads=args.threads,
+        )
+        s = train(syn.samples, [], pre, work / "pretrain_run", log=lambda m: None)
+        init = str(work / "pretrain_run" / "last.pt")
+        print(
+            f"synthetic pretraining: {len(syn)} scenes, {s['steps']} steps, "
+            f"{time.perf_counter() - t:.0f} s wall",
+            flush=True,
+        )
+
+    runs = [("RGB from scratch", samples, {})]
+    if init is not None:
+        runs.append(("RGB warm-started from synthetic", samples, {"init": init}))
+    if len(with_depth) >= args.folds:
+        runs.append((f"RGB on the {len(with_depth)} images with depth", with_depth, {}))
+        runs.append(
+            (f"RGB-D on the {len(with_depth)} images with depth", with_depth, {"channels": "rgbd"})
+        )
+    else:
+        print(f"RGB-D: only {len(with_depth)} images have depth, fewer than {args.folds} folds")
+    for name, ss, kw in runs:
+        accs, steps = [], []
+        for fold in range(args.folds):
+            tr, va = kfold(ss, "image", args.folds, fold, 0)
+            out = work / f"{name.replace(' ', '_')}_{fold}"
+            rows = []
+            s = train(
+                [ss[i] for i in tr], [ss[i] for i in va], cfg(**kw), out,
+                on_eval=rows.append, log=lambda m: None,
+            )  # fmt: skip
+            final = [r for r in rows if r.get("val_acc") is not None][-1]
+            accs.append(final["val_acc"])
+            steps.append(s["steps"])
+        print(
+            f"{name:40s} mean held-out accuracy {100 * sum(accs) / len(accs):5.1f} % "
+            f"(folds: {', '.join(f'{100 * a:.0f}' for a in accs)} %; "
+            f"{sum(steps) / len(steps):.0f} steps per fold)",
+            flush=True,
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--minutes", type=float, default=20.0)
@@ -170,6 +263,14 @@ def main() -> None:
     ap.add_argument("--skip-jacquard", action="store_true")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--quick", action="store_true", help="tiny sizes: checks that it runs")
+    ap.add_argument("--real", choices=["cornell"], help="only the real-data cross-validation")
+    ap.add_argument("--cornell", type=Path, default=CORNELL)
+    ap.add_argument("--folds", type=int, default=5)
+    ap.add_argument("--fold-seconds", type=float, default=600.0, help="CPU seconds per fold")
+    ap.add_argument("--real-size", type=int, default=320)
+    ap.add_argument("--pretrain-scenes", type=int, default=400)
+    ap.add_argument("--pretrain-seconds", type=float, default=1200.0)
+    ap.add_argument("--skip-warm", action="store_true", help="no synthetic pretraining row")
     a = ap.parse_args()
     if a.quick:
         a.minutes, a.train, a.val, a.eval_steps = 1.0, 64, 16, 4
@@ -182,10 +283,13 @@ def main() -> None:
     )
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench_train_") as tmp:
-        if not a.skip_synthetic:
-            synthetic(a, Path(tmp))
-        if not a.skip_jacquard:
-            jacquard(a, Path(tmp))
+        if a.real == "cornell":
+            real_cornell(a, Path(tmp))
+        else:
+            if not a.skip_synthetic:
+                synthetic(a, Path(tmp))
+            if not a.skip_jacquard:
+                jacquard(a, Path(tmp))
     print(
         f"\n# total {(time.perf_counter() - t0) / 60:.1f} min, load average "
         f"{os.getloadavg()[0]:.2f} at the end"

@@ -384,7 +384,7 @@ def _need_depth(items: list[tuple[str, Path, Path | None]], inputs: Path, what: 
     if lost:
         raise DataError(
             f"{what} depth images: sample {lost[0]!r} has no depth file "
-            f"({len(lost)} of {len(items)} such; images alone carry none)",
+            f"({len(lost)} of {len(items)} have none; bare images never have one)",
             inputs,
         )
 

@@ -293,6 +293,7 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
     )
 
     t0 = time.perf_counter() - state.elapsed
+    cpu0 = time.process_time()  # for time_clock 'cpu': this process's CPU seconds
     steps_per_epoch = len(loader)
     stop = False
 
@@ -411,7 +412,12 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
                     f"loss {float(parts['total']) / n_parts:.4f} ({rate:.1f} img/s)"
                 )
             if cfg.time_limit_min is not None:
-                late = time.perf_counter() - t0 > 60 * cfg.time_limit_min
+                spent = (
+                    time.process_time() - cpu0
+                    if cfg.time_clock == "cpu"
+                    else time.perf_counter() - t0
+                )
+                late = spent > 60 * cfg.time_limit_min
                 stop = dist.all_sum([float(late)], info)[0] > 0
             last = i + 1 == steps_per_epoch
             mid = bool(cfg.val_every_steps) and state.step % cfg.val_every_steps == 0

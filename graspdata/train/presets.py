@@ -38,6 +38,7 @@ class TrainConfig:
     amp: bool = True  # CUDA only
     channels_last: bool = True  # CUDA only
     time_limit_min: float | None = None
+    time_clock: str = "wall"  # or "cpu": the limit counts this process's CPU time (benchmarks)
     backbone_weights: str | None = None
     init: str | None = None  # a graspdata checkpoint whose weights (heads too) start the run
     log_every: int = 20
@@ -54,6 +55,8 @@ class TrainConfig:
                 "give backbone weights or an init checkpoint, not both: the checkpoint holds "
                 "the backbone too"
             )
+        if self.time_clock not in ("wall", "cpu"):
+            raise UsageError(f"unknown time clock {self.time_clock!r}; known: wall, cpu")
         if self.schedule not in ("constant", "cosine"):
             raise UsageError(f"unknown schedule {self.schedule!r}; known: constant, cosine")
 
