@@ -58,6 +58,7 @@ def test_train_predict_score_end_to_end(smoke_run, sample_data, tmp_path):
         "decoder": "gsconv",
         "angle_encoding": "sincos",
         "head_channels": 64,
+        "channels": "rgb",
     }
     rows = (smoke_run / "log.csv").read_text().splitlines()
     assert rows[0].startswith("epoch,step,time_s,lr,loss,hm,off,size,angle,val_acc")
@@ -188,7 +189,7 @@ def test_help_does_not_import_torch():
         "import sys\n"
         "from click.testing import CliRunner\n"
         "from graspdata.cli import main\n"
-        "for c in (['--help'], ['train', '--help'], ['predict', '--help']):\n"
+        "for c in (['--help'], ['train', '--help'], ['predict', '--help'], ['export', '--help']):\n"
         "    assert CliRunner().invoke(main, c).exit_code == 0\n"
         "assert 'torch' not in sys.modules, 'torch imported'\n"
     )
@@ -289,3 +290,103 @@ def test_mismatched_backbone_weights_on_the_command_line(sample_data, tmp_path):
     )
     assert code == 1 and "r50.pth: weights do not match torchvision's resnet18" in out
     assert "unexpected: layer1.0.conv3.weight" in out and "missing" in out
+
+
+def with_depth(sample_data: Path, dst: Path, z: float = 0.7) -> Path:
+    """A copy of sample_data/cornell with a flat float32 depth plane (z metres) per sample,
+    named as Cornell's depth files (pcdNNNNd.tiff)."""
+    import cv2
+    import numpy as np
+
+    shutil.copytree(sample_data / "cornell", dst)
+    for png in dst.glob("pcd*r.png"):
+        h, w = cv2.imread(str(png)).shape[:2]
+        cv2.imwrite(str(dst / png.name.replace("r.png", "d.tiff")), np.full((h, w), z, np.float32))
+    return dst
+
+
+def test_predict_with_intrinsics_writes_poses_that_score_ignores(smoke_run, sample_data, tmp_path):
+    import cv2
+    import numpy as np
+
+    data = with_depth(sample_data, tmp_path / "data")
+    cv2.imwrite(str(data / "pcd0003d.tiff"), np.zeros((240, 320), np.float32))  # all holes
+    K = tmp_path / "K.json"
+    K.write_text(json.dumps({"fx": 300, "fy": 300, "cx": 159.5, "cy": 119.5}))
+    T = tmp_path / "T.json"
+    T.write_text(
+        json.dumps({"camera_to_base": [[1, 0, 0, 0.5], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]})
+    )
+    preds = tmp_path / "preds.json"
+    args = ("predict", smoke_run / "best.pt", data, "--top-k", "3", "--threads", "1")
+    code, out = run_cli(*args, "--out", preds, "--intrinsics", K, "--json")
+    assert code == 0, out
+    doc = json.loads(preds.read_text())
+    assert doc["meta"]["pose"] == {
+        "frame": "camera",
+        "without_pose": {"no valid depth inside the rectangle": 3},
+    }
+    for e in doc["predictions"]:
+        for g in e["grasps"]:
+            p = g["pose"]
+            if e["image"] == "pcd0003":
+                assert p is None
+                continue
+            # by hand: X = (x − cx)·Z/f, Y = (y − cy)·Z/f, Z = 0.7, width = w·Z/f
+            assert p["position"] == pytest.approx(
+                [(g["x"] - 159.5) * 0.7 / 300, (g["y"] - 119.5) * 0.7 / 300, 0.7]
+            )
+            assert p["width"] == pytest.approx(g["w"] * 0.7 / 300)
+            assert p["yaw"] == pytest.approx(g["theta"], abs=1e-9)
+    code, out = run_cli("score", preds, "--gt", data, "--json")
+    assert code == 0, out
+    # the extrinsics shift x by 0.5 m in the base frame
+    code, out = run_cli(*args, "--out", tmp_path / "b.json", "--intrinsics", K, "--extrinsics", T)
+    assert code == 0, out
+    base = json.loads((tmp_path / "b.json").read_text())
+    g0, b0 = doc["predictions"][0]["grasps"][0]["pose"], base["predictions"][0]["grasps"][0]["pose"]
+    assert b0["frame"] == "base" and b0["position"] == pytest.approx(
+        [g0["position"][0] + 0.5, *g0["position"][1:]]
+    )
+    # images alone have no depth: a clear error naming the sample
+    code, out = run_cli(
+        *args[:2], data / "pcd0000r.png", "--out", tmp_path / "c.json", "--intrinsics", K
+    )
+    assert code == 1 and "sample 'pcd0000r.png' has no depth file" in out, out
+
+
+def test_init_starts_a_new_run_from_a_checkpoint(smoke_run, sample_data, tmp_path):
+    run = tmp_path / "warm"
+    args = ("train", sample_data / "cornell", "--preset", "smoke", "--threads", "1")
+    code, out = run_cli(
+        *args, "--out", run, "--init", smoke_run / "best.pt", "--epochs", "1", "--lr", "1e-12",
+        "--no-augment",
+    )  # fmt: skip
+    assert code == 0, out
+    log = json.loads((run / "log.json").read_text())
+    assert log["epochs"] == 1 and log["config"]["init"] == str(smoke_run / "best.pt")
+    # with a vanishing learning rate every parameter (heads too) is still the checkpoint's;
+    # BatchNorm running statistics are buffers, not parameters, and move regardless
+    src = torch.load(smoke_run / "best.pt", weights_only=True)["state_dict"]
+    new = torch.load(run / "best.pt", weights_only=True)["state_dict"]
+    params = [k for k in src if not k.endswith(("running_mean", "running_var", "batches_tracked"))]
+    assert any(k.startswith("heads.") for k in params)
+    assert max(float((new[k] - src[k]).abs().max()) for k in params) < 1e-9
+    # a from-scratch run with the same seed does not start there
+    code, out = run_cli(*args, "--out", tmp_path / "cold", "--epochs", "1", "--lr", "1e-12")
+    cold = torch.load(tmp_path / "cold" / "best.pt", weights_only=True)["state_dict"]
+    assert max(float((cold[k] - src[k]).abs().max()) for k in params) > 1e-3
+
+    # another architecture: a clear error listing what differs, nothing trained
+    code, out = run_cli(
+        *args, "--out", tmp_path / "x", "--init", smoke_run / "best.pt", "--angle-encoding", "theta"
+    )
+    assert code == 1 and "best.pt: cannot start from this checkpoint, another architecture" in out
+    assert "angle_encoding sincos (this run: theta)" in out and not (tmp_path / "x").exists()
+    # not a run checkpoint; and --init with --resume
+    bare = tmp_path / "bare.pt"
+    torch.save({"conv1.weight": torch.zeros(64, 3, 7, 7)}, bare)
+    code, out = run_cli(*args, "--out", tmp_path / "y", "--init", bare)
+    assert code == 1 and "not a graspdata G-RCenterNet checkpoint" in out
+    code, out = run_cli(*args, "--out", run, "--init", smoke_run / "best.pt", "--resume")
+    assert code == 2 and "init is for new runs" in out

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections import Counter
 from pathlib import Path
 
 import click
@@ -69,9 +70,21 @@ def _read(path: Path, fmt: str | None, what: str, read_opts: converters.ReadOpti
     help="theta: regress θ directly (the paper); sincos: (cos 2θ, sin 2θ), continuous.",
 )
 @click.option(
+    "--channels",
+    type=click.Choice(list(choices.CHANNELS)),
+    help="Network input: rgb (default), depth or rgbd (RGB then depth), from each sample's "
+    "depth file; recorded in the checkpoint for predict.",
+)
+@click.option(
     "--backbone-weights",
     type=click.Path(exists=True, dir_okay=False),
     help="A local torchvision ImageNet state dict for the backbone (strict keys).",
+)
+@click.option(
+    "--init",
+    type=click.Path(exists=True, dir_okay=False),
+    help="Start from all the weights (heads too) of a graspdata checkpoint of the same "
+    "architecture; a new run, unlike --resume.",
 )
 @click.option(
     "--input-size",
@@ -253,6 +266,17 @@ def train(
     "--batch", type=click.IntRange(1), default=8, show_default=True, help="Images per forward pass."
 )
 @click.option("--threads", type=click.IntRange(1), help="torch CPU threads.")
+@click.option(
+    "--intrinsics",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Camera intrinsics JSON (fx, fy, cx, cy, depth_scale): add a gripper pose to every "
+    "grasp from the samples' depth images (docs/train.md).",
+)
+@click.option(
+    "--extrinsics",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="JSON with a 4×4 camera_to_base transform: poses in the robot's base frame.",
+)
 @click.option("--overwrite", is_flag=True, help="Replace an existing --out file.")
 @read_options
 @json_option
@@ -266,6 +290,8 @@ def predict(
     threshold,
     batch,
     threads,
+    intrinsics,
+    extrinsics,
     overwrite,
     as_json,
     read_opts,
@@ -274,11 +300,21 @@ def predict(
 
     Writes {"predictions": [{"image": ID, "grasps": [{"x", "y", "w", "h", "theta",
     "score"}]}]} in original image pixels, θ in radians (clockwise on screen, [0, π)). ID is
-    the sample id for a dataset, the image path relative to INPUTS for images.
+    the sample id for a dataset, the image path relative to INPUTS for images. With
+    --intrinsics every grasp also gets a "pose" (null where its rectangle has no valid depth).
     """
     if out.exists() and not overwrite:
         raise UsageError(f"output {out} exists (use --overwrite to replace it)")
+    if extrinsics is not None and intrinsics is None:
+        raise UsageError("--extrinsics needs --intrinsics")
     items = _inputs(inputs, fmt, read_opts)
+    K = T = None
+    if intrinsics is not None:
+        from ..pose import read_extrinsics, read_intrinsics
+
+        K = read_intrinsics(intrinsics)
+        T = read_extrinsics(extrinsics) if extrinsics is not None else None
+        _need_depth(items, inputs, "gripper poses need")
     import torch
 
     from ..outputs import atomic_write_text
@@ -294,45 +330,73 @@ def predict(
     device = "cuda" if torch.cuda.is_available() else "cpu"
     ckpt = load_checkpoint(checkpoint)
     model = model_from_checkpoint(ckpt, checkpoint, device)
+    channels = model.config.channels
+    if channels != "rgb":
+        _need_depth(items, inputs, f"this checkpoint's {channels} input needs")
 
     def progress(n: int) -> None:
         click.echo(f"  {n}/{len(items)} images", err=True)
 
     preds = predict_batches(
         model,
-        image_batches(items, int(ckpt["input_size"]), batch, progress),
+        image_batches(items, int(ckpt["input_size"]), batch, progress, channels),
         k=top_k,
         threshold=threshold,
         device=device,
     )
-    doc = {
-        "predictions": [
+    entries, missing = [], Counter()
+    depth_of = {sid: d for sid, _, d in items}
+    for sid, g in preds.items():
+        rows = [
             {
-                "image": sid,
-                "grasps": [
-                    {
-                        "x": float(g.x[i]),
-                        "y": float(g.y[i]),
-                        "w": float(g.w[i]),
-                        "h": float(g.h[i]),
-                        "theta": float(g.theta[i]),
-                        "score": float(g.score[i]),
-                    }
-                    for i in range(len(g))
-                ],
+                "x": float(g.x[i]),
+                "y": float(g.y[i]),
+                "w": float(g.w[i]),
+                "h": float(g.h[i]),
+                "theta": float(g.theta[i]),
+                "score": float(g.score[i]),
             }
-            for sid, g in preds.items()
+            for i in range(len(g))
         ]
-    }
+        if K is not None:
+            from ..pose import sample_poses
+
+            poses = sample_poses(g, depth_of[sid], K, T)
+            for i, row in enumerate(rows):
+                row["pose"] = poses.to_json(i)
+            missing.update(r for r in poses.reason if r)
+        entries.append({"image": sid, "grasps": rows})
+    doc: dict = {"predictions": entries}
+    if K is not None:
+        frame = "base" if T is not None else "camera"
+        doc["meta"] = {"pose": {"frame": frame, "without_pose": dict(missing)}}
     atomic_write_text(out, json.dumps(doc, indent=1) + "\n")
-    n = sum(len(e["grasps"]) for e in doc["predictions"])
-    click.echo(f"wrote {n} grasps for {len(preds)} images to {out}", err=True)
+    n = sum(len(e["grasps"]) for e in entries)
+    msg = f"wrote {n} grasps for {len(preds)} images to {out}"
+    if K is not None:
+        msg += f"; {n - missing.total()} with a pose ({frame} frame)"
+        msg += "".join(f"; {c} without: {r}" for r, c in sorted(missing.items()))
+    click.echo(msg, err=True)
     if as_json:
-        echo_json({"images": len(preds), "grasps": n, "out": str(out)})
+        res = {"images": len(preds), "grasps": n, "out": str(out)}
+        if K is not None:
+            res["without_pose"] = dict(missing)
+        echo_json(res)
 
 
-def _inputs(path: Path, fmt: str | None, read_opts) -> list[tuple[str, Path]]:
-    """(id, image path) pairs: a dataset's samples, or image files."""
+def _need_depth(items: list[tuple[str, Path, Path | None]], inputs: Path, what: str) -> None:
+    """DataError naming the first sample without a depth file."""
+    lost = [sid for sid, _, d in items if d is None]
+    if lost:
+        raise DataError(
+            f"{what} depth images: sample {lost[0]!r} has no depth file "
+            f"({len(lost)} of {len(items)} have none; bare images never have one)",
+            inputs,
+        )
+
+
+def _inputs(path: Path, fmt: str | None, read_opts) -> list[tuple[str, Path, Path | None]]:
+    """(id, image path, depth path or None): a dataset's samples, or image files."""
     if fmt is None:
         if path.is_file() and path.suffix.lower() in IMAGE_SUFFIXES:
             fmt = "images"
@@ -348,9 +412,9 @@ def _inputs(path: Path, fmt: str | None, read_opts) -> list[tuple[str, Path]]:
             raise DataError(f"sample {lost[0]!r} has no image file ({len(lost)} such)", path)
         if not ds.samples:
             raise DataError("no samples found", path)
-        return [(s.id, Path(s.image)) for s in ds.samples]
+        return [(s.id, Path(s.image), s.depth and Path(s.depth)) for s in ds.samples]
     if path.is_file():
-        return [(path.name, path)]
+        return [(path.name, path, None)]
     files = sorted(
         p
         for p in path.rglob("*")
@@ -358,4 +422,4 @@ def _inputs(path: Path, fmt: str | None, read_opts) -> list[tuple[str, Path]]:
     )
     if not files:
         raise DataError(f"no images ({', '.join(IMAGE_SUFFIXES)}) and no dataset found", path)
-    return [(p.relative_to(path).as_posix(), p) for p in files]
+    return [(p.relative_to(path).as_posix(), p, None) for p in files]
