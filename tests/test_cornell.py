@@ -230,11 +230,17 @@ def test_crlf_trailing_spaces_and_bom(tmp_path):
         np.testing.assert_array_equal(s.grasps.corners, lf.grasps.corners)
 
 
-@pytest.mark.parametrize("content", [b"", b"\n\n  \r\n"])
-def test_empty_file_is_a_data_error(tmp_path, content):
-    with pytest.raises(DataError) as e:
-        read_one(tmp_path, content)
-    assert "pcd0100cpos.txt" in str(e.value) and "empty" in str(e.value)
+@pytest.mark.parametrize("content", [b"", b"\xef\xbb\xbf", b"\n\n  \r\n"])
+def test_empty_file_is_a_sample_without_grasps(tmp_path, content):
+    # An empty cneg (the real release has one) is a sample with no negatives; an empty cpos
+    # one with no positives. Neither is an error nor a skip; the sample's meta records it.
+    (tmp_path / "pcd0100cneg.txt").write_bytes(content)
+    s, skips = read_one(tmp_path, SQUARE)
+    assert (int(s.grasps.label.sum()), int((~s.grasps.label).sum()), skips) == (1, 0, [])
+    assert s.meta["empty_files"] == {str(tmp_path / "pcd0100cneg.txt"): "negative grasps"}
+    s, skips = read_one(tmp_path, content)
+    assert (len(s.grasps), skips) == (0, [])
+    assert set(s.meta["empty_files"].values()) == {"positive grasps", "negative grasps"}
 
 
 def test_undecodable_file(tmp_path):

@@ -14,11 +14,17 @@ A format module (``cornell``, ``labelimg2``, ...) defines:
 
 from __future__ import annotations
 
+import codecs
+import io
 import os
 import shutil
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
+from ..dataset import Sample
 from ..errors import DataError, Skip
 
 
@@ -86,16 +92,76 @@ def walk_files(root: Path, pattern: str) -> list[Path]:
 def read_text(path: Path) -> str:
     """UTF-8 text (a BOM is dropped); a clear DataError for undecodable bytes or empty files."""
     data = Path(path).read_bytes()
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
     try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        line = data[: e.start].count(b"\n") + 1
-        raise DataError(f"not UTF-8 text (byte {e.start})", path, line) from None
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise not_utf8(path) from None
     if not text.strip():
         raise DataError("empty file", path)
     return text
+
+
+def read_lines(path: Path, batch: int = 1 << 20) -> Iterator[list[str]]:
+    """The lines of a UTF-8 text file, in batches of about ``batch`` characters (a line is
+    never cut), each line with its ending as in the file (``\\r\\n``, ``\\n``, ``\\r`` or none
+    at the end); a BOM is dropped. Memory follows one batch, not the file. DataError (file,
+    line) for bytes that are not UTF-8."""
+    try:
+        if os.stat(path).st_size <= batch:  # the usual small file: one batch, decoded at once
+            with open(path, "rb") as f:
+                text = f.read().decode("utf-8-sig")
+            if lines := io.StringIO(text, newline="").readlines():
+                yield lines
+            return
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            while lines := f.readlines(batch):
+                yield lines
+    except UnicodeDecodeError:
+        raise not_utf8(path) from None
+
+
+def not_utf8(path: Path) -> DataError:
+    """The DataError for a file that is not UTF-8: the first bad byte and its line, found by
+    reading the file again in blocks."""
+    dec = codecs.getincrementaldecoder("utf-8")()
+    done = newlines = 0
+    with open(path, "rb") as f:
+        while block := f.read(1 << 20):
+            pending = len(dec.getstate()[0])
+            try:
+                dec.decode(block)
+            except UnicodeDecodeError as e:
+                at = max(e.start - pending, 0)
+                line = newlines + block[:at].count(b"\n") + 1
+                return DataError(f"not UTF-8 text (byte {done + at})", path, line)
+            done += len(block)
+            newlines += block.count(b"\n")
+    return DataError("not UTF-8 text", path)
+
+
+# Why a reader leaves out a record whose values are finite but too large to compute with.
+TOO_LARGE = "value too large: the grasp's centre or corners overflow to infinity"
+
+
+def finite_rows(*columns: np.ndarray) -> np.ndarray:
+    """(N,) True where row i of every column ((N,) or (N, ...)) is finite. The one finiteness
+    rule of the readers: a record is kept only if its grasp's corners and x, y, w, h, θ are
+    all finite *as computed*, so values too large to add up (1e308: the centre, a sum of
+    corners, overflows) are left out like inf and NaN. Compute under
+    ``np.errstate(over="ignore", invalid="ignore")``; the overflow is expected."""
+    ok = np.ones(len(columns[0]), bool)
+    for c in columns:
+        f = np.isfinite(c)
+        ok &= f.all(axis=tuple(range(1, f.ndim))) if f.ndim > 1 else f
+    return ok
+
+
+def source_of(sample: Sample, label: bool) -> str:
+    """The file a sample's grasps of one label were read from, for a Skip: a Cornell sample
+    reads its negatives from their own ``cneg.txt`` (``meta["negatives"]``); every other
+    sample from its annotation file (or, without one, its id)."""
+    neg = None if label else sample.meta.get("negatives")
+    return str(neg or sample.annotation or sample.id)
 
 
 def head_lines(path: Path, size: int = 4096, limit: int = 8) -> list[str] | None:

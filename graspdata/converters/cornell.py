@@ -21,6 +21,9 @@ import io
 import os
 import re
 import struct
+import sys
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -31,12 +34,14 @@ from ..errors import DataError, Skip, UsageError
 from ..outputs import safe_join
 from ..schema import GraspSet
 from .base import (
+    TOO_LARGE,
     ReadOptions,
     WriteOptions,
     WriteReport,
+    finite_rows,
     head_lines,
     place_file,
-    read_text,
+    read_lines,
     walk_files,
 )
 from .imageinfo import read_header
@@ -47,9 +52,6 @@ _NUM = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
 _SPECIAL = r"[+-]?(?:nan|inf(?:inity)?)"
 _VALUE = re.compile(rf"(?:{_NUM}|(?i:{_SPECIAL}))")
 _PAIR = re.compile(rf"{_VALUE.pattern}[ \t]+{_VALUE.pattern}")
-_CLEAN_FILE = re.compile(
-    rf"(?:[ \t]*{_PAIR.pattern}[ \t]*\r?\n)*[ \t]*{_PAIR.pattern}[ \t]*(?:\r?\n)?"
-)
 
 _POS = re.compile(r"(.+)cpos\.txt")
 _NEG = re.compile(r"(.+)cneg\.txt")
@@ -109,54 +111,130 @@ def sniff(path: Path) -> bool:
 
 # -- parsing --------------------------------------------------------------------------------
 
+_PAIR_LINE = re.compile(rf"[ \t]*{_PAIR.pattern}")  # a right-stripped line holding one "x y"
+_NUMBER_CHARS = b"0123456789.eE+-"
+_KIND = {True: "positive grasps", False: "negative grasps"}
+
+
+@dataclass(frozen=True)
+class Rectangles:
+    """The rectangles of one file: kept (N, 4, 2) corners, the 1-based first line of each in
+    the file's own numbering, ``ends`` ((N, 4) str: what followed the numbers on each of the
+    4 lines, trailing spaces and line end as read, e.g. ``" \\r\\n"``) and a Skip for every
+    group left out."""
+
+    corners: np.ndarray
+    firsts: np.ndarray
+    ends: np.ndarray
+    skips: list[Skip]
+
+    def kept(self, keep: np.ndarray) -> Rectangles:
+        return replace(
+            self, corners=self.corners[keep], firsts=self.firsts[keep], ends=self.ends[keep]
+        )
+
+
+def parse_lines(batches: Iterable[list[str]], file: str | Path) -> Rectangles:
+    """Lines with their endings (in batches, as :func:`base.read_lines` gives them) → the
+    rectangles. Blank lines are dropped before grouping; a group with a line that is not two
+    numbers, with a NaN or inf, or cut short by the end of the file is skipped. Degenerate
+    quads are judged later. Per batch: a few passes of C string methods and float(); per
+    line only two floats, its number and a reference to its (shared) ending are kept."""
+    rows, vals, ends = [], [], []
+    why: dict[int, str] = {}  # 0-based line → reason, for the lines that are not a pair
+    start = 0
+    for lines in batches:
+        bodies = list(map(str.rstrip, lines))
+        tails = list(map(sys.intern, map(str.removeprefix, lines, bodies)))  # shared strs
+        idx = np.arange(start, start + len(lines))
+        start += len(lines)
+        if "" in bodies:  # blank lines are dropped; the others keep their numbers
+            keep = [i for i, b in enumerate(bodies) if b]
+            bodies, tails, idx = [bodies[i] for i in keep], [tails[i] for i in keep], idx[keep]
+        v = _plain_pairs(bodies)
+        if v is None:  # some line is not a plain pair: line by line, to name it
+            v = _pairs_line_by_line(bodies, idx, why)
+        rows.append(idx)
+        vals.append(v)
+        ends.append(np.array(tails, dtype=object))
+    if not rows:
+        return Rectangles(np.zeros((0, 4, 2)), np.zeros(0, np.int64), np.zeros((0, 4), object), [])
+    rows_a, vals_a, ends_a = (
+        x[0] if len(x) == 1 else np.concatenate(x) for x in (rows, vals, ends)
+    )
+    del vals, ends
+    pad = -len(rows_a) % 4
+    if pad:  # a truncated last group: NaN corners, skipped below
+        vals_a = np.concatenate([vals_a, np.full((pad, 2), np.nan)])
+        ends_a = np.concatenate([ends_a, np.full(pad, "", object)])
+    vals4, ends4, firsts = vals_a.reshape(-1, 4, 2), ends_a.reshape(-1, 4), rows_a[::4] + 1
+    finite = np.isfinite(vals4)
+    if finite.all():
+        return Rectangles(vals4, firsts, ends4, [])
+    keep = finite.all(axis=(1, 2))
+    skips = []
+    for g in np.flatnonzero(~keep).tolist():
+        group = rows_a[4 * g : 4 * g + 4].tolist()
+        skips.append(Skip(str(file), _group_why(group, why, vals4[g]), group[0] + 1, 1))
+    return Rectangles(vals4[keep], firsts[keep], ends4[keep], skips)
+
+
+def _pairs_line_by_line(bodies: list[str], idx: np.ndarray, why: dict[int, str]) -> np.ndarray:
+    """(N, 2) values, NaN for a line that is not one ``x y`` pair (its reason put in ``why``
+    under its 0-based line number ``idx[j]``)."""
+    m = list(map(_PAIR_LINE.fullmatch, bodies))
+    ok = np.fromiter((x is not None for x in m), bool, len(m))
+    v = np.full((len(m), 2), np.nan)
+    if ok.any():
+        good = " ".join([b for b, x in zip(bodies, m, strict=True) if x])
+        v[ok] = np.array(good.split(), np.float64).reshape(-1, 2)
+    for j in np.flatnonzero(~ok).tolist():
+        why[int(idx[j])] = _line_why(bodies[j], int(idx[j]) + 1)
+    return v
+
+
+def _plain_pairs(bodies: list[str]) -> np.ndarray | None:
+    """(N, 2) values when every line is ``x y``, two plain decimals and one space (the real
+    files), else None: tabs, other spacing, NaN, inf or anything else take the slow path.
+    One check for all of it: with the number characters deleted, exactly one space per line
+    must remain."""
+    joined = "\n".join(bodies)
+    if joined.encode().translate(None, _NUMBER_CHARS) != b" \n" * (len(bodies) - 1) + b" ":
+        return None
+    try:  # tokens of these characters: float() reads exactly what _VALUE accepts
+        return np.array(list(map(float, joined.split())), np.float64).reshape(-1, 2)
+    except ValueError:
+        return None
+
+
+def _line_why(body: str, line: int) -> str:
+    """Why a non-blank line is not one ``x y`` pair."""
+    toks = body.split()
+    if len(toks) != 2:
+        return f"line {line}: {len(toks)} values, expected 2 (x y)"
+    for t in toks:
+        if not _VALUE.fullmatch(t):
+            return f"line {line}: non-numeric value {t[:20]!r}"
+    return f"line {line}: the two values are not separated by spaces or tabs"
+
+
+def _group_why(group: list[int], why: dict[int, str], values: np.ndarray) -> str:
+    """The reason a group was skipped (only called for bad groups)."""
+    for i in group:
+        if i in why:
+            return why[i]
+    if len(group) < 4:
+        return f"truncated rectangle: {len(group)} of 4 corner lines at the end of the file"
+    if np.isnan(values).any():
+        return "NaN corner"
+    return "infinite corner value"
+
 
 def parse_rectangles(text: str, file: str | Path) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
     """Text of one file → (N, 4, 2) corners of the well-formed groups, the 1-based first line
-    of each in the file's own numbering, and a Skip (at the group's first line) for every group
-    left out. Blank lines are dropped before grouping. Degenerate quads are judged later."""
-    stripped: list[str] | None = None
-    if _CLEAN_FILE.fullmatch(text):  # the usual case: every line one "x y" pair
-        vals = np.array(text.split(), dtype=np.float64).reshape(-1, 2)
-        rows = np.arange(len(vals))
-        ok = np.ones(len(vals), bool)
-    else:
-        stripped = [ln.strip() for ln in text.splitlines()]
-        rows = np.array([i for i, s in enumerate(stripped) if s], dtype=np.int64)
-        ok = np.fromiter((_PAIR.fullmatch(stripped[i]) is not None for i in rows), bool, len(rows))
-        vals = np.full((len(rows), 2), np.nan)
-        if ok.any():
-            good = " ".join([stripped[i] for i in rows[ok]])
-            vals[ok] = np.array(good.split(), dtype=np.float64).reshape(-1, 2)
-    n = len(rows)
-    n_groups = -(-n // 4)
-    pad = n_groups * 4 - n
-    ok4 = np.concatenate([ok, np.zeros(pad, bool)]).reshape(n_groups, 4)
-    vals4 = np.concatenate([vals, np.full((pad, 2), np.nan)]).reshape(n_groups, 4, 2)
-    keep = ok4.all(axis=1) & np.isfinite(vals4).all(axis=(1, 2))
-    firsts = rows[::4] + 1
-    skips = []
-    if not keep.all():
-        stripped = stripped or [ln.strip() for ln in text.splitlines()]
-        for g in np.flatnonzero(~keep).tolist():
-            lines = rows[4 * g : 4 * g + 4].tolist()
-            skips.append(Skip(str(file), _why(stripped, lines), line=lines[0] + 1, count=1))
-    return vals4[keep], firsts[keep], skips
-
-
-def _why(stripped: list[str], lines: list[int]) -> str:
-    """The reason a group was skipped (only called for bad groups)."""
-    for i in lines:
-        toks = stripped[i].split()
-        if len(toks) != 2:
-            return f"line {i + 1}: {len(toks)} values, expected 2 (x y)"
-        for t in toks:
-            if not _VALUE.fullmatch(t):
-                return f"line {i + 1}: non-numeric value {t[:20]!r}"
-    if len(lines) < 4:
-        return f"truncated rectangle: {len(lines)} of 4 corner lines at the end of the file"
-    if any("nan" in stripped[i].lower() for i in lines):
-        return "NaN corner"
-    return "infinite corner value"
+    of each, and a Skip for every group left out (see :func:`parse_lines`)."""
+    r = parse_lines([io.StringIO(text, newline="").readlines()], file)
+    return r.corners, r.firsts, r.skips
 
 
 def _degenerate(corners: np.ndarray) -> np.ndarray:
@@ -173,21 +251,23 @@ def _degenerate(corners: np.ndarray) -> np.ndarray:
     )
 
 
-def read_corners(path: Path, edge: str = "first") -> tuple[np.ndarray, list[Skip]]:
-    """One annotation file → its kept (N, 4, 2) corners and the Skips; DataError for an empty
-    or undecodable file. ``edge="literal"`` rolls the corners so p1→p2 becomes the first edge."""
+def read_corners(path: Path, edge: str = "first") -> Rectangles:
+    """One annotation file, streamed → its kept rectangles (degenerate ones skipped too); an
+    empty file has none and no skips. DataError for undecodable bytes. ``edge="literal"``
+    rolls the corners so p1→p2 becomes the first edge (the ends stay with their lines)."""
     if edge not in ("first", "literal"):
         raise UsageError(f"cornell_edge must be 'first' or 'literal', not {edge!r}")
-    corners, firsts, skips = parse_rectangles(read_text(path), path)
+    r = parse_lines(read_lines(path), path)
     if edge == "literal":
-        corners = corners[:, [1, 2, 3, 0]]
-    bad = _degenerate(corners)
+        r = replace(r, corners=r.corners[:, [1, 2, 3, 0]])
+    with np.errstate(over="ignore", invalid="ignore"):
+        bad = _degenerate(r.corners)
     if bad.any():
         why = "degenerate rectangle (zero width, height or area)"
-        skips = skips + [Skip(str(path), why, line=int(ln), count=1) for ln in firsts[bad]]
+        skips = r.skips + [Skip(str(path), why, line=int(ln), count=1) for ln in r.firsts[bad]]
         skips.sort(key=lambda s: s.line or 0)
-        corners = corners[~bad]
-    return corners, skips
+        r = replace(r.kept(~bad), skips=skips)
+    return r
 
 
 # -- reading --------------------------------------------------------------------------------
@@ -249,16 +329,7 @@ def read_file(
         sib = path.parent / f"{sid}cpos.txt"
         pos_file = sib if sib.is_file() else None
         neg = path
-    parts, labels, skips = [], [], []
-    for f, label in ((pos_file, True), (neg, False)):
-        if f is None:
-            continue
-        c, s = read_corners(f, edge)
-        parts.append(c)
-        labels.append(np.full(len(c), label))
-        skips += s
-    corners = np.concatenate(parts) if parts else np.zeros((0, 4, 2))
-    label = np.concatenate(labels) if labels else np.zeros(0, bool)
+    grasps, ends, skips, empty = _read_pair(pos_file, neg, edge)
     size = None
     if image is not None:
         hdr = read_header(image)
@@ -268,14 +339,64 @@ def read_file(
             size = CORNELL_SIZE
     sample = Sample(
         id=sid,
-        grasps=GraspSet.from_corners(corners, label=label),
+        grasps=grasps,
         image=image,
         depth=depth,
         annotation=path,
         size=size,
-        meta={"layout": layout, "positives": pos_file, "negatives": neg, "edge": edge},
+        meta={
+            "layout": layout,
+            "positives": pos_file,
+            "negatives": neg,
+            "edge": edge,
+            "line_ends": ends,
+            **({"empty_files": empty} if empty else {}),
+        },
     )
     return [sample], skips
+
+
+def _read_pair(
+    pos: Path | None, neg: Path | None, edge: str
+) -> tuple[GraspSet, np.ndarray, list[Skip], dict[str, str]]:
+    """The grasps of a sample's positives and negatives files (either may be None), the
+    ends of their lines ((N, 4), per grasp), the skips, and the files that were empty (file →
+    "positive grasps" / "negative grasps"). A rectangle whose centre or size overflows (values
+    near 1e308) is skipped like an infinite one."""
+    parts: list[tuple[Path, bool, Rectangles]] = []
+    empty: dict[str, str] = {}
+    for f, label in ((pos, True), (neg, False)):
+        if f is None:
+            continue
+        r = read_corners(f, edge)
+        if not len(r.corners) and not r.skips:
+            empty[str(f)] = _KIND[label]
+        parts.append((f, label, r))
+    if not parts:
+        return GraspSet.empty(), np.zeros((0, 4), object), [], empty
+    if len(parts) == 1:
+        ((_, lab, r),) = parts
+        corners, label, ends = r.corners, lab, r.ends
+    else:
+        corners = np.concatenate([r.corners for *_, r in parts])
+        label = np.concatenate([np.full(len(r.corners), lab) for _, lab, r in parts])
+        ends = np.concatenate([r.ends for *_, r in parts])
+    if not corners.size or np.abs(corners).max() < 1e300:  # nothing can overflow
+        skips = [s for *_, r in parts for s in r.skips]
+        return GraspSet.from_corners(corners, label=label), ends, skips, empty
+    with np.errstate(over="ignore", invalid="ignore"):
+        g = GraspSet.from_corners(corners, label=label)
+        ok = finite_rows(g.corners, g.x, g.y, g.w, g.h, g.theta)
+    skips, at = [], 0
+    for f, _, r in parts:
+        n = len(r.corners)
+        bad = r.firsts[~ok[at : at + n]]
+        part = r.skips + [Skip(str(f), TOO_LARGE, int(ln), 1) for ln in bad]
+        skips += sorted(part, key=lambda s: s.line or 0) if len(bad) else part
+        at += n
+    if not ok.all():
+        g, ends = g[ok], ends[ok]
+    return g, ends, skips, empty
 
 
 # -- writing --------------------------------------------------------------------------------
@@ -288,12 +409,28 @@ def _template(n: int, style: str) -> str:
     return "%s %s\n" * (4 * n)
 
 
-def format_many(corner_sets: list[np.ndarray], style: str = "plain") -> list[str]:
+def _recorded(ends: np.ndarray) -> tuple[str, set[str]]:
+    """The template of one file from the ends its lines were read with, and the characters
+    that follow a number in it. An end without a line break (a file's last line) is only
+    kept last."""
+    tails = ends.ravel().tolist()
+    if not tails:
+        return "", set()
+    if any(not t.endswith(("\n", "\r")) for t in tails[:-1]):
+        tails[:-1] = [t if t.endswith(("\n", "\r")) else t + "\r\n" for t in tails[:-1]]
+    return "%s %s" + "%s %s".join(tails), {t[:1] or "\x00" for t in set(tails)}
+
+
+def format_many(
+    corner_sets: list[np.ndarray], style: str = "plain", ends: list | None = None
+) -> list[str]:
     """The text of one file per (N, 4, 2) corner array. Each value is written with the fewest
     digits that read back as the very same float (Python's shortest round-trip form), so
     ``286.999`` stays ``286.999`` and a computed ``1/3`` keeps its 17 significant digits;
     integers without a decimal point, never an exponent, ``-0`` as ``0``. ``style`` "plain"
-    (LF) or "original" (CRLF, a trailing space after lines 1–3 of each group).
+    (LF) or "original": each line ends as it was read (``ends``: per set None or its (N, 4)
+    str ends, see :class:`Rectangles`), else as Cornell's own files do (CRLF, a trailing
+    space after lines 1–3 of each group).
 
     All files are formatted as one string: ``str`` of a float has no trailing zero except the
     ``.0`` of integers, which one ``replace`` per separator cuts; values whose ``str`` would
@@ -306,10 +443,19 @@ def format_many(corner_sets: list[np.ndarray], style: str = "plain") -> list[str
     a = np.abs(v)
     for i in np.flatnonzero((v != 0) & ((a < 1e-4) | (a >= 1e16))).tolist():
         values[i] = np.format_float_positional(values[i], unique=True, trim="-")
-    text = "\x00".join(_template(len(c), style) for c in sets) % tuple(values)
-    for sep in (" ", "\r", "\n") if style == "original" else (" ", "\n"):
+    seps = {" ", "\r", "\n"} if style == "original" else {" ", "\n"}
+    templates = []
+    for c, e in zip(sets, ends or [None] * len(sets), strict=True):
+        if style == "original" and e is not None and len(e) == len(c):
+            t, follow = _recorded(e)
+            templates.append(t)
+            seps |= follow
+        else:
+            templates.append(_template(len(c), style))
+    text = ("\x00".join(templates) + "\x00") % tuple(values)
+    for sep in sorted(seps):
         text = text.replace(".0" + sep, sep)
-    return text.split("\x00")
+    return text.split("\x00")[:-1]
 
 
 def format_rectangles(corners: np.ndarray, style: str = "plain") -> str:
@@ -423,12 +569,13 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         raise UsageError(f"images must be 'copy', 'link' or 'none', not {opts.images!r}")
     out = Path(out)
     cornell = opts.naming == "cornell"
+    original = opts.cornell_style == "original"
     rep = WriteReport()
     made: set[str] = set()
     mapping: list[tuple[str, str, str, str]] = []
     width = max(4, len(str(max(len(ds.samples) - 1, 0))))
     no_grasps, no_pos, masks, named, sizes_off, size_unknown = [], [], 0, 0, [], 0
-    pending: list[tuple[str, np.ndarray]] = []
+    pending: list[tuple[str, np.ndarray, np.ndarray | None]] = []
     pending_n = 0
     for i, s in enumerate(ds.samples):
         sid = f"pcd{i:0{width}d}" if cornell else s.id
@@ -445,18 +592,25 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
             n_bad = int((~finite).sum())
             why = "non-finite corner value: not writable"
             rep.skips.append(Skip(str(s.annotation or s.id), why, None, n_bad))
-        if len(g) == 0:
-            no_grasps.append(s.id)
+        ends = s.meta.get("line_ends") if original else None
+        if ends is not None and len(ends) != len(g):
+            ends = None  # the grasps are no longer the ones read: Cornell's own layout
+        # "original" writes the files that were read empty as empty files again
+        was_empty = set(s.meta.get("empty_files", {}).values()) if original else set()
         named += bool(len(g)) and bool((g.name != "").any())
+        wrote = False
         for label, suffix in ((True, "cpos.txt"), (False, "cneg.txt")):
             sel = finite & (g.label == label)
             n = int(sel.sum())
-            if n == 0:
+            if n == 0 and _KIND[label] not in was_empty:
                 if label and len(g):
                     no_pos.append(s.id)
                 continue
-            pending.append((f"{base}{suffix}", c[sel]))
+            pending.append((f"{base}{suffix}", c[sel], None if ends is None else ends[sel]))
             pending_n += n
+            wrote = True
+        if not len(g) and not wrote:
+            no_grasps.append(s.id)
             if pending_n >= _BATCH:
                 _flush(pending, opts.cornell_style, rep)
                 pending, pending_n = [], 0
@@ -491,9 +645,9 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
 _BATCH = 50_000  # rectangles formatted together (bounds the size of the joint string)
 
 
-def _flush(pending: list[tuple[str, np.ndarray]], style: str, rep: WriteReport) -> None:
-    texts = format_many([c for _, c in pending], style)
-    for (path, c), text in zip(pending, texts, strict=True):
+def _flush(pending: list[tuple[str, np.ndarray, np.ndarray | None]], style: str, rep) -> None:
+    texts = format_many([c for _, c, _ in pending], style, [e for *_, e in pending])
+    for (path, c, _), text in zip(pending, texts, strict=True):
         with open(path, "wb") as f:
             f.write(text.encode("ascii"))
         rep.files += 1
