@@ -13,7 +13,7 @@ from .dataset import Dataset, Sample
 from .errors import DataError, Skip
 from .schema import GraspSet
 
-ERROR, WARNING = "error", "warning"
+ERROR, WARNING, INFO = "error", "warning", "info"
 XML_FORMATS = ("labelimg2", "rolabelimg")
 TWO_PI = 2 * np.pi
 
@@ -154,7 +154,7 @@ def render_histogram(hist: dict, width: int = 40, fmt: str = "{:8.2f}") -> list[
 
 @dataclass(frozen=True)
 class Problem:
-    """One problem: ``level`` error or warning, a short ``code``, the file (and line) it is
+    """One problem: ``level`` error, warning or info, a short ``code``, the file (and line) it is
     in, the sample id where there is one, and a sentence."""
 
     level: str
@@ -185,6 +185,7 @@ CODES = {
     "not-rectangle": "a kept quad is further than --tolerance px from a rectangle",
     "duplicate": "the same grasp (same label) appears more than once in a sample",
     "wh-swapped": "w/h order against the dataset's majority (a convention mix-up?)",
+    "empty-file": "information: an empty annotation file, read as a sample with none of its grasps",
 }
 
 
@@ -276,6 +277,9 @@ def validate(
         swapped = _wh_swapped(g, start, len(ds.samples))
     for k, s in enumerate(ds.samples):
         f = _file_of(s)
+        for path, kind in s.meta.get("empty_files", {}).items():
+            why = f"empty file: the sample has no {kind} (read as data, not an error)"
+            problems.append(Problem(INFO, "empty-file", path, why, sample=s.id))
         size = _image_checks(s, f, decode, problems)
         if not len(s.grasps):
             continue

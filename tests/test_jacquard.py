@@ -203,11 +203,12 @@ def test_bad_records_are_skipped_with_lines(tmp_path):
 
 
 @pytest.mark.parametrize("data", [b"", b"\r\n \r\n", b"\xef\xbb\xbf"])
-def test_empty_file_is_an_error(tmp_path, data):
+def test_empty_file_is_a_sample_without_grasps(tmp_path, data):
+    # No grasp lines: a scene with no grasps, not an error nor a skip; meta records the file.
     f = write_file(tmp_path, "e_grasps.txt", data)
-    with pytest.raises(DataError, match="empty") as e:
-        jacquard.read_file(f, tmp_path, OPTS)
-    assert e.value.file == str(f)
+    (s,), skips = jacquard.read_file(f, tmp_path, OPTS)
+    assert (s.id, len(s.grasps), skips) == ("e", 0, [])
+    assert s.meta["empty_files"] == {str(f): "grasps"}
 
 
 def test_not_utf8_is_an_error(tmp_path):

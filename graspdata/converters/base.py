@@ -139,19 +139,24 @@ def not_utf8(path: Path) -> DataError:
     return DataError("not UTF-8 text", path)
 
 
-# Why a reader leaves out a record whose values are finite but too large to compute with.
-TOO_LARGE = "value too large: the grasp's centre or corners overflow to infinity"
+# The finiteness rule of the readers, in one place: a coordinate, size or angle must be a
+# finite number of at most this magnitude. Beyond it a value cannot be a pixel, and the
+# geometry computed from it (centres are sums, distances squares) would overflow to inf.
+MAX_VALUE = 1e15
+TOO_LARGE = f"value beyond ±{MAX_VALUE:.0e}: not a usable coordinate (it would overflow)"
+
+
+def finite_values(values) -> np.ndarray:
+    """Elementwise: the value is finite and within ±MAX_VALUE (False for NaN and ±inf)."""
+    return np.abs(np.asarray(values, dtype=np.float64)) <= MAX_VALUE
 
 
 def finite_rows(*columns: np.ndarray) -> np.ndarray:
-    """(N,) True where row i of every column ((N,) or (N, ...)) is finite. The one finiteness
-    rule of the readers: a record is kept only if its grasp's corners and x, y, w, h, θ are
-    all finite *as computed*, so values too large to add up (1e308: the centre, a sum of
-    corners, overflows) are left out like inf and NaN. Compute under
-    ``np.errstate(over="ignore", invalid="ignore")``; the overflow is expected."""
+    """(N,) True where every value of row i of every column ((N,) or (N, ...)) passes
+    :func:`finite_values`: the rows a reader may keep."""
     ok = np.ones(len(columns[0]), bool)
     for c in columns:
-        f = np.isfinite(c)
+        f = finite_values(c)
         ok &= f.all(axis=tuple(range(1, f.ndim))) if f.ndim > 1 else f
     return ok
 

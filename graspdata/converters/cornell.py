@@ -38,7 +38,7 @@ from .base import (
     ReadOptions,
     WriteOptions,
     WriteReport,
-    finite_rows,
+    finite_values,
     head_lines,
     place_file,
     read_lines,
@@ -168,7 +168,7 @@ def parse_lines(batches: Iterable[list[str]], file: str | Path) -> Rectangles:
         vals_a = np.concatenate([vals_a, np.full((pad, 2), np.nan)])
         ends_a = np.concatenate([ends_a, np.full(pad, "", object)])
     vals4, ends4, firsts = vals_a.reshape(-1, 4, 2), ends_a.reshape(-1, 4), rows_a[::4] + 1
-    finite = np.isfinite(vals4)
+    finite = finite_values(vals4)
     if finite.all():
         return Rectangles(vals4, firsts, ends4, [])
     keep = finite.all(axis=(1, 2))
@@ -227,7 +227,9 @@ def _group_why(group: list[int], why: dict[int, str], values: np.ndarray) -> str
         return f"truncated rectangle: {len(group)} of 4 corner lines at the end of the file"
     if np.isnan(values).any():
         return "NaN corner"
-    return "infinite corner value"
+    if np.isinf(values).any():
+        return "infinite corner value"
+    return TOO_LARGE
 
 
 def parse_rectangles(text: str, file: str | Path) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
@@ -361,8 +363,7 @@ def _read_pair(
 ) -> tuple[GraspSet, np.ndarray, list[Skip], dict[str, str]]:
     """The grasps of a sample's positives and negatives files (either may be None), the
     ends of their lines ((N, 4), per grasp), the skips, and the files that were empty (file →
-    "positive grasps" / "negative grasps"). A rectangle whose centre or size overflows (values
-    near 1e308) is skipped like an infinite one."""
+    "positive grasps" / "negative grasps")."""
     parts: list[tuple[Path, bool, Rectangles]] = []
     empty: dict[str, str] = {}
     for f, label in ((pos, True), (neg, False)):
@@ -381,22 +382,8 @@ def _read_pair(
         corners = np.concatenate([r.corners for *_, r in parts])
         label = np.concatenate([np.full(len(r.corners), lab) for _, lab, r in parts])
         ends = np.concatenate([r.ends for *_, r in parts])
-    if not corners.size or np.abs(corners).max() < 1e300:  # nothing can overflow
-        skips = [s for *_, r in parts for s in r.skips]
-        return GraspSet.from_corners(corners, label=label), ends, skips, empty
-    with np.errstate(over="ignore", invalid="ignore"):
-        g = GraspSet.from_corners(corners, label=label)
-        ok = finite_rows(g.corners, g.x, g.y, g.w, g.h, g.theta)
-    skips, at = [], 0
-    for f, _, r in parts:
-        n = len(r.corners)
-        bad = r.firsts[~ok[at : at + n]]
-        part = r.skips + [Skip(str(f), TOO_LARGE, int(ln), 1) for ln in bad]
-        skips += sorted(part, key=lambda s: s.line or 0) if len(bad) else part
-        at += n
-    if not ok.all():
-        g, ends = g[ok], ends[ok]
-    return g, ends, skips, empty
+    skips = [s for *_, r in parts for s in r.skips]
+    return GraspSet.from_corners(corners, label=label), ends, skips, empty
 
 
 # -- writing --------------------------------------------------------------------------------

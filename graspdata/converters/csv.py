@@ -24,7 +24,15 @@ from ..dataset import CORNER_COLUMNS, GRASP_COLUMNS, Dataset, Sample
 from ..errors import DataError, Skip
 from ..outputs import atomic_write_text, safe_join
 from ..schema import GraspSet, params_from_corners, wrap_pi
-from .base import ReadOptions, WriteOptions, WriteReport, place_file, walk_files
+from .base import (
+    TOO_LARGE,
+    ReadOptions,
+    WriteOptions,
+    WriteReport,
+    finite_rows,
+    place_file,
+    walk_files,
+)
 from .imageinfo import image_size
 
 NAME = "csv"
@@ -180,6 +188,7 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
     w = np.where(have_params, p[:, 2], cw)
     h = np.where(have_params, p[:, 3], ch)
     theta = wrap_pi(np.where(have_params, p[:, 4], ct))
+    flag(~marker & ~finite_rows(corners, x, y, w, h, theta), TOO_LARGE)
     flag(~marker & ~((w > 0) & (h > 0)), "non-positive size (w or h <= 0)")
     known = np.isin(label_raw, list(_LABELS))
     flag(~known, "unknown label (expected positive or negative)")

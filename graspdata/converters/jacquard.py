@@ -12,6 +12,7 @@ the last character of every line, so every line written ends with CRLF, the last
 
 from __future__ import annotations
 
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -22,12 +23,15 @@ from ..errors import DataError, Skip
 from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
 from ..schema import GraspSet, corners_from_params
 from .base import (
+    TOO_LARGE,
     ReadOptions,
     WriteOptions,
     WriteReport,
+    finite_rows,
     head_lines,
     place_file,
-    read_text,
+    read_lines,
+    source_of,
     walk_files,
 )
 from .imageinfo import PNG_SIGNATURE, image_size
@@ -73,55 +77,63 @@ def _sample_files(path: Path, sid: str) -> tuple[Path | None, Path | None, Path 
     return (image if image.is_file() else None, depth, mask if mask.is_file() else None)
 
 
-def _parse_lines(path: Path, text: str) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
-    """(N, 5) values and their 1-based line numbers; a Skip for every bad record."""
-    raw = text.split("\n")
-    numbers = np.array([i + 1 for i, ln in enumerate(raw) if ln.strip()], dtype=np.int64)
-    lines = np.array([raw[i - 1].strip() for i in numbers], dtype=str)
-    if lines.size == 0:
-        raise DataError("no grasp lines", path)
-    skips: list[Skip] = []
-    nfields = np.char.count(lines, ";") + 1
-    good = nfields == 5
-    values = np.full((lines.size, 5), np.nan)
-    if good.any():
-        fields = ";".join(lines[good].tolist()).split(";")
+def _parse_lines(path: Path) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
+    """(N, 5) values of the good records and their 1-based line numbers, streamed batch by
+    batch; a Skip for every bad record. No fixed-width arrays: a very long line costs its
+    own length, once."""
+    values, numbers, skips = [], [], []
+    start = 0
+    for lines in read_lines(path):
+        stripped = list(map(str.strip, lines))
+        nums = np.arange(start + 1, start + 1 + len(lines))
+        start += len(lines)
+        if "" in stripped:  # blank lines are ignored
+            keep = [i for i, ln in enumerate(stripped) if ln]
+            stripped, nums = [stripped[i] for i in keep], nums[keep]
+        nfields = np.fromiter(map(str.count, stripped, repeat(";")), np.int64, len(stripped)) + 1
+        good = nfields == 5
+        v = np.full((len(stripped), 5), np.nan)
+        rows = np.flatnonzero(good)
         try:
-            values[good] = np.asarray(fields, dtype=np.float64).reshape(-1, 5)
-        except ValueError:
-            # Some token is not a number: parse line by line to name the bad ones.
-            for i in np.flatnonzero(good):
+            fields = ";".join(stripped if good.all() else [stripped[i] for i in rows])
+            v[good] = np.array(list(map(float, fields.split(";"))), np.float64).reshape(-1, 5)
+        except ValueError:  # some field is not a number: line by line, to name the lines
+            for i in rows.tolist():
                 try:
-                    values[i] = [float(t) for t in lines[i].split(";")]
+                    v[i] = list(map(float, stripped[i].split(";")))
                 except ValueError:
                     good[i] = False
-                    skips.append(Skip(str(path), "non-numeric value", int(numbers[i])))
-    for i in np.flatnonzero(nfields != 5):
-        skips.append(
-            Skip(str(path), f"{nfields[i]} fields, expected 5 (x;y;theta;w;h)", int(numbers[i]))
-        )
-    finite = np.isfinite(values).all(axis=1)
-    for i in np.flatnonzero(good & ~finite):
-        skips.append(Skip(str(path), "NaN or infinite value", int(numbers[i])))
-    good &= finite
-    size_ok = (values[:, 3] > 0) & (values[:, 4] > 0)
-    for i in np.flatnonzero(good & ~size_ok):
-        skips.append(Skip(str(path), "non-positive size (w or h <= 0)", int(numbers[i])))
-    good &= size_ok
+                    skips.append(Skip(str(path), "non-numeric value", int(nums[i])))
+        for i in np.flatnonzero(nfields != 5).tolist():
+            why = f"{nfields[i]} fields, expected 5 (x;y;theta;w;h)"
+            skips.append(Skip(str(path), why, int(nums[i])))
+        finite = finite_rows(v)
+        for i in np.flatnonzero(good & ~finite).tolist():
+            why = TOO_LARGE if np.isfinite(v[i]).all() else "NaN or infinite value"
+            skips.append(Skip(str(path), why, int(nums[i])))
+        good &= finite
+        with np.errstate(invalid="ignore"):
+            size_ok = (v[:, 3] > 0) & (v[:, 4] > 0)
+        for i in np.flatnonzero(good & ~size_ok).tolist():
+            skips.append(Skip(str(path), "non-positive size (w or h <= 0)", int(nums[i])))
+        good &= size_ok
+        values.append(v[good])
+        numbers.append(nums[good])
+    if not values:
+        return np.zeros((0, 5)), np.zeros(0, np.int64), skips
     skips.sort(key=lambda s: s.line)
-    return values[good], numbers[good], skips
+    return np.concatenate(values), np.concatenate(numbers), skips
 
 
 def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], list[Skip]]:
     """One sample per grasp file; its id is the file name without ``_grasps.txt``."""
     path = Path(path)
-    text = read_text(path)
-    values, _, skips = _parse_lines(path, text)
+    values, _, skips = _parse_lines(path)
     sid = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem
     x, y, t, w, h = values.T
     grasps = GraspSet.from_params(x, y, w, h, np.radians(t))
     image, depth, mask = _sample_files(path, sid)
-    meta: dict = {}
+    meta: dict = {} if len(values) or skips else {"empty_files": {str(path): "grasps"}}
     try:
         rel = path.parent.resolve().relative_to(Path(root).resolve())
         if rel.parts:
@@ -191,9 +203,8 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
         src = str(s.annotation or s.id)
         neg = ~g.label
         if neg.any():
-            rep.skips.append(
-                Skip(src, "negative grasps: Jacquard stores positives only", count=int(neg.sum()))
-            )
+            why = "negative grasps: Jacquard stores positives only"
+            rep.skips.append(Skip(source_of(s, False), why, count=int(neg.sum())))
         finite = np.isfinite(g.corners).all(axis=(1, 2))
         bad = g.label & ~finite
         if bad.any():

@@ -26,7 +26,16 @@ from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from ..outputs import atomic_write_bytes, safe_join
 from ..schema import GraspSet, wrap_pi
-from .base import ReadOptions, WriteOptions, WriteReport, place_file, walk_files
+from .base import (
+    ReadOptions,
+    WriteOptions,
+    WriteReport,
+    finite_rows,
+    finite_values,
+    place_file,
+    source_of,
+    walk_files,
+)
 from .imageinfo import read_header
 from .numbers import plain_decimals
 
@@ -383,7 +392,7 @@ def _check_rows(arr, bb, lines, objects, deg: bool, path: Path, skips: list[Skip
     if deg:
         arr[~bb, 4] = np.deg2rad(arr[~bb, 4])
     with np.errstate(invalid="ignore"):
-        finite = np.isfinite(arr).all(axis=1)
+        finite = finite_rows(arr)
         if any_bb:
             pos = np.where(
                 bb,
@@ -412,7 +421,7 @@ def _check_rows(arr, bb, lines, objects, deg: bool, path: Path, skips: list[Skip
             ("bndbox" if bb[i] else "robndbox"),
         )
         if not finite[i]:
-            bad = next(k for k, val in zip(keys, x, strict=False) if not np.isfinite(val))
+            bad = next(k for k, val in zip(keys, x, strict=False) if not finite_values(val))
             reason = f"<{tag}> <{bad}> is not a finite number"
         elif bb[i]:
             reason = f"<bndbox> {x[0]:g},{x[1]:g} to {x[2]:g},{x[3]:g} has no positive size"
@@ -620,7 +629,7 @@ def write(
         if n_neg:
             report.skips.append(
                 Skip(
-                    str(s.annotation or s.id),
+                    source_of(s, False),
                     "negative grasp: XML holds positives only",
                     None,
                     n_neg,
