@@ -101,7 +101,7 @@ def read_text(path: Path) -> str:
     return text
 
 
-def read_lines(path: Path, batch: int = 1 << 20) -> Iterator[list[str]]:
+def read_lines(path: Path, batch: int = 1 << 18) -> Iterator[list[str]]:
     """The lines of a UTF-8 text file, in batches of about ``batch`` characters (a line is
     never cut), each line with its ending as in the file (``\\r\\n``, ``\\n``, ``\\r`` or none
     at the end); a BOM is dropped. Memory follows one batch, not the file. DataError (file,

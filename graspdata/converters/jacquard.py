@@ -28,6 +28,7 @@ from .base import (
     WriteOptions,
     WriteReport,
     finite_rows,
+    finite_values,
     head_lines,
     place_file,
     read_lines,
@@ -91,38 +92,45 @@ def _parse_lines(path: Path) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
             keep = [i for i, ln in enumerate(stripped) if ln]
             stripped, nums = [stripped[i] for i in keep], nums[keep]
         nfields = np.fromiter(map(str.count, stripped, repeat(";")), np.int64, len(stripped)) + 1
-        good = nfields == 5
+        five = nfields == 5
         v = np.full((len(stripped), 5), np.nan)
-        rows = np.flatnonzero(good)
+        text = set()  # rows with a field that is not a number
         try:
-            fields = ";".join(stripped if good.all() else [stripped[i] for i in rows])
-            v[good] = np.array(list(map(float, fields.split(";"))), np.float64).reshape(-1, 5)
-        except ValueError:  # some field is not a number: line by line, to name the lines
-            for i in rows.tolist():
+            fields = ";".join(
+                stripped if five.all() else [stripped[i] for i in np.flatnonzero(five)]
+            )
+            v[five] = np.array(list(map(float, fields.split(";"))), np.float64).reshape(-1, 5)
+        except ValueError:  # line by line, to name the lines
+            for i in np.flatnonzero(five).tolist():
                 try:
                     v[i] = list(map(float, stripped[i].split(";")))
                 except ValueError:
-                    good[i] = False
-                    skips.append(Skip(str(path), "non-numeric value", int(nums[i])))
-        for i in np.flatnonzero(nfields != 5).tolist():
-            why = f"{nfields[i]} fields, expected 5 (x;y;theta;w;h)"
-            skips.append(Skip(str(path), why, int(nums[i])))
-        finite = finite_rows(v)
-        for i in np.flatnonzero(good & ~finite).tolist():
-            why = TOO_LARGE if np.isfinite(v[i]).all() else "NaN or infinite value"
-            skips.append(Skip(str(path), why, int(nums[i])))
-        good &= finite
-        with np.errstate(invalid="ignore"):
-            size_ok = (v[:, 3] > 0) & (v[:, 4] > 0)
-        for i in np.flatnonzero(good & ~size_ok).tolist():
-            skips.append(Skip(str(path), "non-positive size (w or h <= 0)", int(nums[i])))
-        good &= size_ok
-        values.append(v[good])
-        numbers.append(nums[good])
+                    text.add(i)
+        ok = finite_rows(v) & (v[:, 3] > 0) & (v[:, 4] > 0)  # NaN rows (bad lines) fail too
+        if not ok.all():
+            for i in np.flatnonzero(~ok).tolist():
+                skips.append(Skip(str(path), _why(nfields[i], i in text, v[i]), int(nums[i])))
+            v, nums = v[ok], nums[ok]
+        values.append(v)
+        numbers.append(nums)
     if not values:
         return np.zeros((0, 5)), np.zeros(0, np.int64), skips
-    skips.sort(key=lambda s: s.line)
+    if len(values) == 1:
+        return values[0], numbers[0], skips
     return np.concatenate(values), np.concatenate(numbers), skips
+
+
+def _why(nfields: int, text: bool, row: np.ndarray) -> str:
+    """Why a record was left out (only called for bad records)."""
+    if nfields != 5:
+        return f"{nfields} fields, expected 5 (x;y;theta;w;h)"
+    if text:
+        return "non-numeric value"
+    if not np.isfinite(row).all():
+        return "NaN or infinite value"
+    if not finite_values(row).all():
+        return TOO_LARGE
+    return "non-positive size (w or h <= 0)"
 
 
 def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], list[Skip]]:
