@@ -672,3 +672,69 @@ def test_ggcnn_loader_reads_what_was_written(mixed_sources, tmp_path, style):
         pos = s.grasps.corners[s.grasps.label]
         expect = [[[int(round(y)), int(round(x))] for x, y in q] for q in pos.tolist()]
         assert got[new_of[oid]] == expect
+
+
+# -- line endings, empty files, values too large, where negatives came from ----------------
+
+
+def test_original_style_keeps_each_line_ending(tmp_path):
+    # Mixed CRLF / LF, trailing spaces and a tab as read, a last line without a line end:
+    # "original" writes every line back with its own ending, so the bytes are the same.
+    src = tmp_path / "src"
+    src.mkdir()
+    data = b"0 0 \r\n4 0\n4 2 \t\r\n0 2\r\n10 10\n14 10 \n14 12  \r\n10 12"
+    (src / "pcd0100cpos.txt").write_bytes(data)
+    ds = converters.read(src, "cornell")
+    out = tmp_path / "out"
+    cornell.write(ds, out, WriteOptions(cornell_style="original", images="none"))
+    assert (out / "pcd0100cpos.txt").read_bytes() == data
+    # plain ignores them; a sample whose grasps changed gets Cornell's own layout
+    cornell.write(ds, tmp_path / "plain", WriteOptions(images="none"))
+    assert (tmp_path / "plain/pcd0100cpos.txt").read_bytes() == b"0 0\n4 0\n4 2\n0 2\n" + (
+        b"10 10\n14 10\n14 12\n10 12\n"
+    )
+    (s,) = ds.samples
+    one = ds_of(s.with_grasps(s.grasps[:1]))
+    cornell.write(one, tmp_path / "one", WriteOptions(cornell_style="original", images="none"))
+    assert (tmp_path / "one/pcd0100cpos.txt").read_bytes() == b"0 0 \r\n4 0 \r\n4 2 \r\n0 2\r\n"
+
+
+def test_original_style_writes_an_empty_file_read_empty(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "pcd0100cpos.txt").write_text(SQUARE)
+    (src / "pcd0100cneg.txt").write_bytes(b"")
+    ds = converters.read(src, "cornell")
+    cornell.write(ds, tmp_path / "orig", WriteOptions(cornell_style="original", images="none"))
+    assert (tmp_path / "orig/pcd0100cneg.txt").read_bytes() == b""
+    cornell.write(ds, tmp_path / "plain", WriteOptions(images="none"))
+    assert not (tmp_path / "plain/pcd0100cneg.txt").exists()  # plain: no negatives, no file
+
+
+@pytest.mark.parametrize(
+    "value, reason",
+    [
+        ("inf", "infinite corner value"),
+        ("-inf", "infinite corner value"),
+        ("1e400", "infinite corner value"),  # overflows while parsing
+        ("1e308", "beyond"),  # finite, but its sums overflow
+        ("2e15", "beyond"),
+    ],
+)
+def test_non_finite_and_huge_values_are_counted_skips(tmp_path, value, reason):
+    text = SQUARE + f"0 0\n{value} 0\n4 2\n0 2\n" + "10 10\n14 10\n14 12\n10 12\n"
+    s, skips = read_one(tmp_path, text)
+    assert [(k.line, k.count) for k in skips] == [(5, 1)]
+    assert reason in skips[0].reason and skips[0].file == str(tmp_path / "pcd0100cpos.txt")
+    assert np.isfinite(s.grasps.x).all() and len(s.grasps) == 2
+    cornell.write(ds_of(s), tmp_path / "out", WriteOptions(images="none"))
+    written = (tmp_path / "out/pcd0100cpos.txt").read_text().split()
+    assert value not in written and len(written) == 16
+
+
+def test_negatives_dropped_by_other_writers_name_the_cneg_file(tmp_path):
+    (tmp_path / "pcd0100cneg.txt").write_text("1 1\n5 1\n5 3\n1 3\n" * 2)
+    s, _ = read_one(tmp_path, SQUARE)
+    for fmt in ("labelimg2", "jacquard"):
+        rep = converters.write(ds_of(s), tmp_path / fmt, fmt, WriteOptions(images="none"))
+        assert [(k.file, k.count) for k in rep.skips] == [(str(tmp_path / "pcd0100cneg.txt"), 2)]

@@ -379,3 +379,21 @@ def test_write_images_copy_link_reencode(tmp_path):
             tmp_path / "z",
             WriteOptions(images="copy"),
         )
+
+
+@pytest.mark.parametrize(
+    "line, reason",
+    [
+        ("1;2;3;-inf;5", "NaN or infinite value"),
+        ("1;2;1e400;4;5", "NaN or infinite value"),  # overflows while parsing
+        ("1e308;2;3;1e308;5", "beyond"),  # finite, but the corners would overflow
+        ("1;2;3;4;2e15", "beyond"),
+    ],
+)
+def test_non_finite_and_huge_values_are_counted_skips(tmp_path, line, reason):
+    f = write_file(tmp_path, "n_grasps.txt", f"1;2;3;4;5\r\n{line}\r\n6;7;8;9;10\r\n".encode())
+    (s,), skips = jacquard.read_file(f, tmp_path, OPTS)
+    assert [(k.file, k.line, k.count) for k in skips] == [(str(f), 2, 1)]
+    assert reason in skips[0].reason
+    np.testing.assert_array_equal(s.grasps.x, [1, 6])
+    assert np.isfinite(s.grasps.corners).all()
