@@ -2,7 +2,8 @@
 
 Targets (issue 2): 10,000 LabelImg2 files of ~10 grasps → Cornell with --images none at
 ≥ 2,000 files/s for the whole command; reading 885 Cornell samples (~8,000 rectangles)
-in ≤ 0.5 s. Run: `python bench/bench_convert.py [--files N]`.
+in ≤ 0.5 s; and one 21 MB Cornell file (reported, no target). Run:
+`python bench/bench_convert.py [--files N]`.
 """
 
 from __future__ import annotations
@@ -129,6 +130,20 @@ def main() -> None:
             f"read cornell: 885 samples, {rects} rectangles: best {min(times):.3f} s "
             f"(target <= 0.5 s)"
         )
+
+        big = tmp / "big"
+        big.mkdir()
+        q = rng.uniform(100, 500, size=(300_000, 4, 2)).round(3)
+        row = "%g %g \r\n%g %g \r\n%g %g \r\n%g %g\r\n"
+        (big / "pcd0001cpos.txt").write_text("".join(row % tuple(r) for r in q.reshape(-1, 8)))
+        mb = (big / "pcd0001cpos.txt").stat().st_size / 1e6
+        times = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            ds = converters.read(big, "cornell")
+            times.append(time.perf_counter() - t0)
+        assert ds.n_grasps == len(q)
+        print(f"read cornell: one {mb:.0f} MB file, {len(q)} rectangles: best {min(times):.2f} s")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

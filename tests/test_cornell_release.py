@@ -38,15 +38,15 @@ def rectangles(path: Path) -> list[list[tuple[float, float]]]:
     return [pts[i : i + 4] for i in range(0, len(pts), 4)]
 
 
-@pytest.fixture(scope="module")
-def release() -> Path:
-    root = Path(__file__).resolve().parents[2] / "shared" / "corpus" / "cornell-release" / "01"
+@pytest.fixture
+def release(corpus) -> Path:
+    root = corpus / "cornell-release" / "01"
     if not root.is_dir():
         pytest.skip(f"real Cornell release folder not found at {root}")
     return root
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def counts(release) -> dict:
     pos = {f.name: rectangles(f) for f in sorted(release.glob("*cpos.txt"))}
     neg = {f.name: rectangles(f) for f in sorted(release.glob("*cneg.txt"))}
