@@ -154,7 +154,7 @@ def render_histogram(hist: dict, width: int = 40, fmt: str = "{:8.2f}") -> list[
 
 @dataclass(frozen=True)
 class Problem:
-    """One problem: ``level`` error or warning, a short ``code``, the file (and line) it is
+    """One problem: ``level`` error, warning or info, a short ``code``, the file (and line) it is
     in, the sample id where there is one, and a sentence."""
 
     level: str
@@ -186,6 +186,7 @@ CODES = {
     "duplicate": "the same grasp (same label) appears more than once in a sample",
     "wh-swapped": "w/h order against the dataset's majority (a convention mix-up?)",
     "no-grasps": "information: a sample without grasps (an image with nothing labelled)",
+    "empty-file": "information: an empty annotation file, read as a sample with none of its grasps",
 }
 
 
@@ -277,6 +278,9 @@ def validate(
         swapped = _wh_swapped(g, start, len(ds.samples))
     for k, s in enumerate(ds.samples):
         f = _file_of(s)
+        for path, kind in s.meta.get("empty_files", {}).items():
+            why = f"empty file: the sample has no {kind} (read as data, not an error)"
+            problems.append(Problem(INFO, "empty-file", path, why, sample=s.id))
         size = _image_checks(s, f, decode, problems)
         if not len(s.grasps):
             problems.append(

@@ -203,11 +203,12 @@ def test_bad_records_are_skipped_with_lines(tmp_path):
 
 
 @pytest.mark.parametrize("data", [b"", b"\r\n \r\n", b"\xef\xbb\xbf"])
-def test_empty_file_is_an_error(tmp_path, data):
+def test_empty_file_is_a_sample_without_grasps(tmp_path, data):
+    # No grasp lines: a scene with no grasps, not an error nor a skip; meta records the file.
     f = write_file(tmp_path, "e_grasps.txt", data)
-    with pytest.raises(DataError, match="empty") as e:
-        jacquard.read_file(f, tmp_path, OPTS)
-    assert e.value.file == str(f)
+    (s,), skips = jacquard.read_file(f, tmp_path, OPTS)
+    assert (s.id, len(s.grasps), skips) == ("e", 0, [])
+    assert s.meta["empty_files"] == {str(f): "grasps"}
 
 
 def test_not_utf8_is_an_error(tmp_path):
@@ -380,3 +381,21 @@ def test_write_images_copy_link_reencode(tmp_path):
             tmp_path / "z",
             WriteOptions(images="copy"),
         )
+
+
+@pytest.mark.parametrize(
+    "line, reason",
+    [
+        ("1;2;3;-inf;5", "NaN or infinite value"),
+        ("1;2;1e400;4;5", "NaN or infinite value"),  # overflows while parsing
+        ("1e308;2;3;1e308;5", "beyond"),  # finite, but the corners would overflow
+        ("1;2;3;4;2e15", "beyond"),
+    ],
+)
+def test_non_finite_and_huge_values_are_counted_skips(tmp_path, line, reason):
+    f = write_file(tmp_path, "n_grasps.txt", f"1;2;3;4;5\r\n{line}\r\n6;7;8;9;10\r\n".encode())
+    (s,), skips = jacquard.read_file(f, tmp_path, OPTS)
+    assert [(k.file, k.line, k.count) for k in skips] == [(str(f), 2, 1)]
+    assert reason in skips[0].reason
+    np.testing.assert_array_equal(s.grasps.x, [1, 6])
+    assert np.isfinite(s.grasps.corners).all()

@@ -989,8 +989,8 @@ def test_degrees_on_one_line_name_the_angle_read(tmp_path, first):
 @pytest.mark.parametrize(
     "values,reason",
     [
-        (["1e16", "2", "3", "4", "0"], "<robndbox> values beyond 1e+15 px"),
-        (["1", "2", "1e300", "1e300", "0"], "<robndbox> values beyond 1e+15 px"),
+        (["1e16", "2", "3", "4", "0"], "<robndbox> <cx>: value beyond ±1e+15"),
+        (["1", "2", "1e300", "1e300", "0"], "<robndbox> <w>: value beyond ±1e+15"),
         (["1", "2", "3", "4", "1e999"], "<robndbox> <angle> is not a finite number"),
         (["-inf", "2", "3", "4", "0"], "<robndbox> <cx> is not a finite number"),
     ],

@@ -15,10 +15,16 @@ A format module (``cornell``, ``labelimg2``, ...) defines:
 
 from __future__ import annotations
 
+import codecs
+import io
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
+from ..dataset import Sample
 from ..errors import DataError, Skip
 
 
@@ -145,13 +151,10 @@ def walk_files(root: Path, pattern: str) -> list[Path]:
 def read_text(path: Path) -> str:
     """UTF-8 text (a BOM is dropped); a clear DataError for undecodable bytes or empty files."""
     data = Path(path).read_bytes()
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
     try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        line = data[: e.start].count(b"\n") + 1
-        raise DataError(f"not UTF-8 text (byte {e.start})", path, line) from None
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise not_utf8(path) from None
     if not text.strip():
         raise DataError("empty file", path)
     return text
@@ -174,6 +177,74 @@ def read_json(path: Path) -> object:
         raise DataError("JSON nested too deeply", path) from None
     except ValueError as e:  # an integer beyond sys.get_int_max_str_digits()
         raise DataError(f"JSON value not readable ({e})", path) from None
+
+
+def read_lines(path: Path, batch: int = 1 << 18) -> Iterator[list[str]]:
+    """The lines of a UTF-8 text file, in batches of about ``batch`` characters (a line is
+    never cut), each line with its ending as in the file (``\\r\\n``, ``\\n``, ``\\r`` or none
+    at the end); a BOM is dropped. Memory follows one batch, not the file. DataError (file,
+    line) for bytes that are not UTF-8."""
+    try:
+        if os.stat(path).st_size <= batch:  # the usual small file: one batch, decoded at once
+            with open(path, "rb") as f:
+                text = f.read().decode("utf-8-sig")
+            if lines := io.StringIO(text, newline="").readlines():
+                yield lines
+            return
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            while lines := f.readlines(batch):
+                yield lines
+    except UnicodeDecodeError:
+        raise not_utf8(path) from None
+
+
+def not_utf8(path: Path) -> DataError:
+    """The DataError for a file that is not UTF-8: the first bad byte and its line, found by
+    reading the file again in blocks."""
+    dec = codecs.getincrementaldecoder("utf-8")()
+    done = newlines = 0
+    with open(path, "rb") as f:
+        while block := f.read(1 << 20):
+            pending = len(dec.getstate()[0])
+            try:
+                dec.decode(block)
+            except UnicodeDecodeError as e:
+                at = max(e.start - pending, 0)
+                line = newlines + block[:at].count(b"\n") + 1
+                return DataError(f"not UTF-8 text (byte {done + at})", path, line)
+            done += len(block)
+            newlines += block.count(b"\n")
+    return DataError("not UTF-8 text", path)
+
+
+# The finiteness rule of the readers, in one place: a coordinate, size or angle must be a
+# finite number of at most this magnitude. Beyond it a value cannot be a pixel, and the
+# geometry computed from it (centres are sums, distances squares) would overflow to inf.
+MAX_VALUE = 1e15
+TOO_LARGE = f"value beyond ±{MAX_VALUE:.0e}: not a usable coordinate (it would overflow)"
+
+
+def finite_values(values) -> np.ndarray:
+    """Elementwise: the value is finite and within ±MAX_VALUE (False for NaN and ±inf)."""
+    return np.abs(np.asarray(values, dtype=np.float64)) <= MAX_VALUE
+
+
+def finite_rows(*columns: np.ndarray) -> np.ndarray:
+    """(N,) True where every value of row i of every column ((N,) or (N, ...)) passes
+    :func:`finite_values`: the rows a reader may keep."""
+    ok = np.ones(len(columns[0]), bool)
+    for c in columns:
+        f = finite_values(c)
+        ok &= f.all(axis=tuple(range(1, f.ndim))) if f.ndim > 1 else f
+    return ok
+
+
+def source_of(sample: Sample, label: bool) -> str:
+    """The file a sample's grasps of one label were read from, for a Skip: a Cornell sample
+    reads its negatives from their own ``cneg.txt`` (``meta["negatives"]``); every other
+    sample from its annotation file (or, without one, its id)."""
+    neg = None if label else sample.meta.get("negatives")
+    return str(neg or sample.annotation or sample.id)
 
 
 def head_lines(path: Path, size: int = 4096, limit: int = 8) -> list[str] | None:

@@ -12,6 +12,7 @@ the last character of every line, so every line written ends with CRLF, the last
 
 from __future__ import annotations
 
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -22,11 +23,15 @@ from ..errors import DataError, Skip
 from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
 from ..schema import GraspSet, corners_from_params
 from .base import (
+    TOO_LARGE,
     ReadOptions,
     WriteOptions,
     WriteReport,
+    finite_rows,
+    finite_values,
     head_lines,
-    read_text,
+    read_lines,
+    source_of,
     walk_files,
 )
 from .imageinfo import PNG_SIGNATURE, image_size
@@ -81,57 +86,78 @@ def _sample_files(
     return found[0], found[1], found[2]
 
 
-def _parse_lines(path: Path, text: str) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
-    """(N, 5) values and their 1-based line numbers; a Skip for every bad record."""
-    raw = text.split("\n")
-    numbers = np.array([i + 1 for i, ln in enumerate(raw) if ln.strip()], dtype=np.int64)
-    lines = np.array([raw[i - 1].strip() for i in numbers], dtype=str)
-    if lines.size == 0:
-        raise DataError("no grasp lines", path)
-    skips: list[Skip] = []
-    nfields = np.char.count(lines, ";") + 1
-    good = nfields == 5
-    values = np.full((lines.size, 5), np.nan)
-    if good.any():
-        fields = ";".join(lines[good].tolist()).split(";")
+def _parse_lines(path: Path) -> tuple[np.ndarray, np.ndarray, list[Skip]]:
+    """(N, 5) values of the good records and their 1-based line numbers, streamed batch by
+    batch; a Skip for every bad record. No fixed-width arrays: a very long line costs its
+    own length, once."""
+    values, numbers, skips = [], [], []
+    start = 0
+    for lines in read_lines(path):
+        stripped = list(map(str.strip, lines))
+        nums = np.arange(start + 1, start + 1 + len(lines))
+        start += len(lines)
+        if "" in stripped:  # blank lines are ignored
+            keep = [i for i, ln in enumerate(stripped) if ln]
+            stripped, nums = [stripped[i] for i in keep], nums[keep]
+        nfields = np.fromiter(map(str.count, stripped, repeat(";")), np.int64, len(stripped)) + 1
+        five = nfields == 5
+        v = np.full((len(stripped), 5), np.nan)
+        text = set()  # rows with a field that is not a number
         try:
-            values[good] = np.asarray(fields, dtype=np.float64).reshape(-1, 5)
-        except ValueError:
-            # Some token is not a number: parse line by line to name the bad ones.
-            for i in np.flatnonzero(good):
+            fields = ";".join(
+                stripped if five.all() else [stripped[i] for i in np.flatnonzero(five)]
+            )
+            v[five] = np.array(list(map(float, fields.split(";"))), np.float64).reshape(-1, 5)
+        except ValueError:  # line by line, to name the lines
+            for i in np.flatnonzero(five).tolist():
                 try:
-                    values[i] = [float(t) for t in lines[i].split(";")]
+                    v[i] = list(map(float, stripped[i].split(";")))
                 except ValueError:
-                    good[i] = False
-                    skips.append(Skip(str(path), "non-numeric value", int(numbers[i])))
-    for i in np.flatnonzero(nfields != 5):
-        skips.append(
-            Skip(str(path), f"{nfields[i]} fields, expected 5 (x;y;theta;w;h)", int(numbers[i]))
-        )
-    finite = np.isfinite(values).all(axis=1)
-    for i in np.flatnonzero(good & ~finite):
-        skips.append(Skip(str(path), "NaN or infinite value", int(numbers[i])))
-    good &= finite
-    size_ok = (values[:, 3] > 0) & (values[:, 4] > 0)
-    for i in np.flatnonzero(good & ~size_ok):
-        skips.append(Skip(str(path), "non-positive size (w or h <= 0)", int(numbers[i])))
-    good &= size_ok
-    skips.sort(key=lambda s: s.line)
-    return values[good], numbers[good], skips
+                    text.add(i)
+        ok = finite_rows(v) & (v[:, 3] > 0) & (v[:, 4] > 0)  # NaN rows (bad lines) fail too
+        if not ok.all():
+            for i in np.flatnonzero(~ok).tolist():
+                skips.append(Skip(str(path), _why(nfields[i], i in text, v[i]), int(nums[i])))
+            v, nums = v[ok], nums[ok]
+        values.append(v)
+        numbers.append(nums)
+    if not values:
+        return np.zeros((0, 5)), np.zeros(0, np.int64), skips
+    if len(values) == 1:
+        return values[0], numbers[0], skips
+    return np.concatenate(values), np.concatenate(numbers), skips
 
 
-def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], list[Skip]]:
+def _why(nfields: int, text: bool, row: np.ndarray) -> str:
+    """Why a record was left out (only called for bad records)."""
+    if nfields != 5:
+        return f"{nfields} fields, expected 5 (x;y;theta;w;h)"
+    if text:
+        return "non-numeric value"
+    if not np.isfinite(row).all():
+        return "NaN or infinite value"
+    if not finite_values(row).all():
+        return TOO_LARGE
+    return "non-positive size (w or h <= 0)"
+
+
+def read_file(
+    path: Path, root: Path | None = None, opts: ReadOptions | None = None
+) -> tuple[list[Sample], list[Skip]]:
     """One sample per grasp file; its id is the file name without ``_grasps.txt``."""
     path = Path(path)
-    text = read_text(path)
-    values, _, skips = _parse_lines(path, text)
+    root = path.parent if root is None else root
+    opts = opts or ReadOptions()
+    values, _, skips = _parse_lines(path)
     sid = path.name[: -len(SUFFIX)] if path.name.endswith(SUFFIX) else path.stem
     x, y, t, w, h = values.T
     grasps = GraspSet.from_params(x, y, w, h, np.radians(t))
+    meta: dict = {} if len(values) or skips else {"empty_files": {str(path): "grasps"}}
     image_skips: dict[str, Skip] = {}
     image, depth, mask = _sample_files(path, root, opts, sid, image_skips)
     skips += image_skips.values()
-    meta: dict = {LEFT_OUT: True} if "image" in image_skips else {}
+    if "image" in image_skips:
+        meta[LEFT_OUT] = True
     try:
         rel = path.parent.resolve().relative_to(Path(root).resolve())
         if rel.parts:
@@ -201,9 +227,8 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
         src = str(s.annotation or s.id)
         neg = ~g.label
         if neg.any():
-            rep.skips.append(
-                Skip(src, "negative grasps: Jacquard stores positives only", count=int(neg.sum()))
-            )
+            why = "negative grasps: Jacquard stores positives only"
+            rep.skips.append(Skip(source_of(s, False), why, count=int(neg.sum())))
         finite = np.isfinite(g.corners).all(axis=(1, 2))
         bad = g.label & ~finite
         if bad.any():

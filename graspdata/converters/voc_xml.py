@@ -27,7 +27,16 @@ from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from ..outputs import atomic_write_bytes, safe_join
 from ..schema import GraspSet, wrap_pi
-from .base import ReadOptions, WriteOptions, WriteReport, walk_files
+from .base import (
+    TOO_LARGE,
+    ReadOptions,
+    WriteOptions,
+    WriteReport,
+    finite_rows,
+    finite_values,
+    source_of,
+    walk_files,
+)
 from .imageinfo import read_header
 from .images import IMAGE_EXTS, LEFT_OUT, place_file, voc_image
 from .numbers import plain_decimals
@@ -38,7 +47,6 @@ ANGLE_EPS = 1e-5  # an angle up to 2π + this is still radians (rounding in 6-de
 HEAD_BYTES = 65536  # sniff / dialect_of look at this much of a file
 DECIMALS = 10  # places written for robndbox values (the tools write 4–6; 10 keeps
 # chains through other formats within 1e-6 px at any box size)
-MAX_COORD = 1e15  # px: beyond this a float64 holds no tenth of a pixel (and sums overflow)
 RECT_TOL = 1e-5  # px: kept corners further than this from the written rectangle → a note
 
 
@@ -403,15 +411,15 @@ def _slow_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[fl
 
 
 def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip]) -> np.ndarray:
-    """Vectorised checks of the raw rows: finite, within ±MAX_COORD, positive size; radians at
+    """Vectorised checks of the raw rows: finite and within ±MAX_VALUE (``finite_rows``),
+    positive size; radians at
     most 2π (else a DataError). Converts degrees to radians in place. Returns the rows to
     keep."""
     any_bb = bool(bb.any())
     if deg:
         arr[~bb, 4] = np.deg2rad(arr[~bb, 4])
     with np.errstate(invalid="ignore"):
-        finite = np.isfinite(arr).all(axis=1)
-        huge = finite & (np.abs(arr[:, :4]) > MAX_COORD).any(axis=1)
+        finite = finite_rows(arr)
         if any_bb:
             pos = np.where(
                 bb,
@@ -431,7 +439,7 @@ def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip])
                     path,
                     el.sourceline,
                 )
-    ok = finite & pos & ~huge
+    ok = finite & pos
     for i in np.flatnonzero(~ok):
         x, keys, tag = (
             arr[i],
@@ -439,10 +447,9 @@ def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip])
             ("bndbox" if bb[i] else "robndbox"),
         )
         if not finite[i]:
-            bad = next(k for k, val in zip(keys, x, strict=False) if not np.isfinite(val))
-            reason = f"<{tag}> <{bad}> is not a finite number"
-        elif huge[i]:
-            reason = f"<{tag}> values beyond {MAX_COORD:g} px (no sub-pixel precision left)"
+            bad, val = next((k, v) for k, v in zip(keys, x, strict=False) if not finite_values(v))
+            what = f": {TOO_LARGE}" if np.isfinite(val) else " is not a finite number"
+            reason = f"<{tag}> <{bad}>{what}"
         elif bb[i]:
             reason = f"<bndbox> {x[0]:g},{x[1]:g} to {x[2]:g},{x[3]:g} has no positive size"
         else:
@@ -655,7 +662,7 @@ def write(
         if n_neg:
             report.skips.append(
                 Skip(
-                    str(s.annotation or s.id),
+                    source_of(s, False),
                     "negative grasp: XML holds positives only",
                     None,
                     n_neg,
