@@ -5,7 +5,7 @@ Rectangles are (N, 4, 2) corner arrays, (x, y) = (column, row) in pixels, or Gra
 
 - ``exact``: polygon IoU, each pair's intersection clipped (Sutherland–Hodgman against the four
   half-planes of the other rectangle) and measured with the shoelace formula, all in numpy.
-  Needs convex quadrilaterals (every rectangle is one); zero-area ones give IoU 0.
+  Zero-area quads give IoU 0.
 - ``raster``: the GG-CNN / GR-ConvNet count. A polygon covers the integer lattice points
   (row = y, col = x) inside or on it, with row ≥ 0 and col ≥ 0 (scikit-image ≥ 0.18
   ``draw.polygon`` on a canvas that starts at 0). IoU = shared points / points of either. Lattice
@@ -13,7 +13,14 @@ Rectangles are (N, 4, 2) corner arrays, (x, y) = (column, row) in pixels, or Gra
   point within ``RASTER_TOL`` (1e-9 px) of an edge counts as on it, so rounding in cos/sin does
   not flip it; scikit-image decides such points by its own rounding.
 
-The match rule (DESIGN §4): a predicted grasp is correct when some positive ground truth has an
+Hand-clicked quads need not be convex. A quad with a reflex corner is split along the diagonal
+from that corner into two triangles; a self-crossing quad (a "bow tie") covers the two triangles
+between its crossing edges and their crossing point (the region of the even-odd rule, which
+scikit-image's ``draw.polygon`` fills, and the polygon ``shapely.make_valid`` makes of it). Each
+such region is two convex pieces minus the segment or point they share, so both modes keep the
+convex kernels: |A ∩ B| = Σ ± |piece ∩ piece|.
+
+The match rule: a predicted grasp is correct when some positive ground truth has an
 angle difference (mod π) ≤ ``angle`` (inclusive, ``ANGLE_TOL`` of slack for values given in
 radians) and IoU > ``iou`` (strict).
 """
@@ -35,6 +42,9 @@ RASTER_TOL = 1e-9  # px: a lattice point this close to an edge is on it (roundin
 TABLE_THRESHOLDS = (0.25, 0.30, 0.35, 0.40, 0.45, 0.50)
 IOU_MODES = ("exact", "raster")
 GT_CORNERS = ("rect", "kept", "kept-rounded")
+# what each mode's users compare against: exact, the quads as annotated; raster, GG-CNN's Cornell
+# loader (each kept corner rounded to whole pixels)
+DEFAULT_GT_CORNERS = {"exact": "kept", "raster": "kept-rounded"}
 _CHUNK = 8192  # pairs per vectorised block: temporaries stay in cache (measured: 4k-16k best)
 _RASTER_CHUNK = 512  # pairs per block in raster mode (one row per pixel row each)
 
@@ -60,8 +70,8 @@ def _signed_area(c: np.ndarray) -> np.ndarray:
 
 
 def polygon_area(corners) -> np.ndarray:
-    """Area of each (convex or simple) quadrilateral, whatever its winding."""
-    return np.abs(_signed_area(_corners(corners)))
+    """Area of each quadrilateral, whatever its winding (a self-crossing one: its two lobes)."""
+    return _size(_corners(corners), "exact")
 
 
 def _bounding_circles(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -132,12 +142,9 @@ def _intersection_area(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return 0.5 * np.abs(terms.sum(axis=1))
 
 
-def _exact_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    n = a.shape[0]
-    out = np.zeros(n)
-    if n == 0:
-        return out
-    area_a, area_b = np.abs(_signed_area(a)), np.abs(_signed_area(b))
+def _exact_inter(a: np.ndarray, b: np.ndarray, area_a: np.ndarray, area_b: np.ndarray):
+    """Intersection areas of (n, 4, 2) convex quads, 0 where either has no area."""
+    out = np.zeros(a.shape[0])
     ca, ra = _bounding_circles(a)
     cb, rb = _bounding_circles(b)
     near = ((ca - cb) ** 2).sum(axis=1) <= (ra + rb) ** 2
@@ -146,9 +153,16 @@ def _exact_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         i = todo[s : s + _CHUNK]
         inter = _intersection_area(a[i], b[i])
         # clipping error can leave inter a hair above min(area): keep IoU within [0, 1]
-        inter = np.minimum(inter, np.minimum(area_a[i], area_b[i]))
-        out[i] = _divide(inter, area_a[i] + area_b[i] - inter)
+        out[i] = np.minimum(inter, np.minimum(area_a[i], area_b[i]))
     return out
+
+
+def _exact_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    if a.shape[0] == 0:
+        return np.zeros(0)
+    area_a, area_b = np.abs(_signed_area(a)), np.abs(_signed_area(b))
+    inter = _exact_inter(a, b, area_a, area_b)
+    return _divide(inter, area_a + area_b - inter)
 
 
 # -- raster IoU ------------------------------------------------------------------------------
@@ -205,24 +219,130 @@ def _boxes(c: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 def lattice_points(corners) -> np.ndarray:
-    """Number of lattice points (row ≥ 0, col ≥ 0) inside or on each convex quadrilateral."""
-    c = _corners(corners)
+    """Number of lattice points (row ≥ 0, col ≥ 0) inside or on each quadrilateral."""
+    return _size(_corners(corners), "raster")
+
+
+def _lattice_points(c: np.ndarray) -> np.ndarray:
+    """Lattice points of convex quads."""
     return _lattice_count(_halfplanes(c), *_boxes(c))
 
 
-def _raster_pairs(a: np.ndarray, b: np.ndarray, na=None, nb=None) -> np.ndarray:
-    out = np.zeros(a.shape[0])
-    if a.shape[0] == 0:
-        return out
-    na = lattice_points(a) if na is None else na
-    nb = lattice_points(b) if nb is None else nb
+def _raster_inter(a: np.ndarray, b: np.ndarray, na: np.ndarray, nb: np.ndarray) -> np.ndarray:
+    """Shared lattice points of (n, 4, 2) convex quads holding ``na`` and ``nb`` points."""
+    out = np.zeros(a.shape[0], dtype=np.int64)
     ba, bb = _boxes(a), _boxes(b)
     xlo, ylo = np.maximum(ba[0], bb[0]), np.maximum(ba[2], bb[2])
     xhi, yhi = np.minimum(ba[1], bb[1]), np.minimum(ba[3], bb[3])
     i = np.flatnonzero((xlo <= xhi) & (ylo <= yhi) & (na > 0) & (nb > 0))
     hp = np.concatenate([_halfplanes(a[i]), _halfplanes(b[i])], axis=1)
-    inter = _lattice_count(hp, xlo[i], xhi[i], ylo[i], yhi[i])
-    out[i] = _divide(inter.astype(float), (na[i] + nb[i] - inter).astype(float))
+    out[i] = _lattice_count(hp, xlo[i], xhi[i], ylo[i], yhi[i])
+    return out
+
+
+def _raster_pairs(a: np.ndarray, b: np.ndarray, na=None, nb=None) -> np.ndarray:
+    if a.shape[0] == 0:
+        return np.zeros(0)
+    na = _lattice_points(a) if na is None else na
+    nb = _lattice_points(b) if nb is None else nb
+    inter = _raster_inter(a, b, na, nb)
+    return _divide(inter.astype(float), (na + nb - inter).astype(float))
+
+
+# -- quads that are not convex ----------------------------------------------------------------
+def _orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """(q − p) × (r − p) of (..., 2) points: > 0 where p, q, r turn x→y."""
+    return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+        r[..., 0] - p[..., 0]
+    )
+
+
+def _convex(c: np.ndarray) -> np.ndarray:
+    """(n,) True where the quad turns one way only (collinear corners allowed)."""
+    e = np.roll(c, -1, axis=1) - c
+    f = np.roll(e, -1, axis=1)
+    turn = e[:, :, 0] * f[:, :, 1] - e[:, :, 1] * f[:, :, 0]
+    tol = 1e-9 * np.abs(turn).max(axis=1, keepdims=True)
+    return ~((turn > tol).any(axis=1) & (turn < -tol).any(axis=1))
+
+
+def _pieces(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each quad as signed convex pieces: (n, 3, 4, 2) quads and (n, 3) signs, the region's
+    indicator being Σ sign · piece's. A convex quad is itself (+1, then two 0s); one with a
+    reflex corner r is the triangles (r, r+1, r+2) and (r, r+2, r+3) less their diagonal; a
+    self-crossing one the triangles on either side of the crossing point X less X. Triangles
+    repeat a corner; the diagonal is (r, r, r+2, r+2); X is four times X."""
+    n = c.shape[0]
+    pieces = np.repeat(c[:, None], 3, axis=1)
+    sign = np.zeros((n, 3))
+    sign[:, 0] = 1.0
+    bad = np.flatnonzero(~_convex(c))
+    if bad.size == 0:
+        return pieces, sign
+    q = c[bad]
+    p0, p1, p2, p3 = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    d = [_orient(p2, p3, p0), _orient(p2, p3, p1), _orient(p0, p1, p2), _orient(p0, p1, p3)]
+    cross02 = (d[0] * d[1] < 0) & (d[2] * d[3] < 0)  # edge p0p1 crosses edge p2p3
+    g = [_orient(p3, p0, p1), _orient(p3, p0, p2), _orient(p1, p2, p3), _orient(p1, p2, p0)]
+    cross13 = (g[0] * g[1] < 0) & (g[2] * g[3] < 0)  # edge p1p2 crosses edge p3p0
+    crossing = cross02 | cross13
+    # roll so that the crossing edges are p0p1 and p2p3, or the reflex corner is p0
+    turn = _orient(np.roll(q, 1, axis=1), q, np.roll(q, -1, axis=1))  # at each corner
+    reflex = np.argmin(turn * np.sign(_signed_area(q))[:, None], axis=1)
+    shift = np.where(crossing, cross13.astype(int), reflex)
+    r = q[np.arange(bad.size)[:, None], (np.arange(4)[None] + shift[:, None]) % 4]
+    r0, r1, r2, r3 = r[:, 0], r[:, 1], r[:, 2], r[:, 3]
+    a, b = _orient(r2, r3, r0), _orient(r2, r3, r1)
+    t = (a / np.where(crossing, a - b, 1.0))[:, None]  # a, b of opposite signs where crossing
+    x = r0 + t * (r1 - r0)
+    lobes = np.stack([[r0, x, r3, r3], [x, r1, r2, r2], [x, x, x, x]])  # (3, 4, m, 2)
+    halves = np.stack([[r0, r1, r2, r2], [r0, r2, r3, r3], [r0, r0, r2, r2]])
+    tri = np.where(crossing[None, None, :, None], lobes, halves).transpose(2, 0, 1, 3)
+    pieces[bad] = tri
+    sign[bad] = [1.0, 1.0, -1.0]
+    return pieces, sign
+
+
+def _size(c: np.ndarray, mode: str) -> np.ndarray:
+    """Area (exact) or lattice points (raster) of each quad's region."""
+    p, s = _pieces(c)
+    flat = p.reshape(-1, 4, 2)
+    each = np.abs(_signed_area(flat)) if mode == "exact" else _lattice_points(flat)
+    return (s * each.reshape(s.shape)).sum(axis=1)
+
+
+def _general_pairs(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:
+    """IoU of pairs with a quad that is not convex: Σ ± over their pieces' pairs."""
+    n = a.shape[0]
+    pa, sa = _pieces(a)
+    pb, sb = _pieces(b)
+    w = sa[:, :, None] * sb[:, None, :]
+    k, i, j = np.nonzero(w)
+    x, y = pa[k, i], pb[k, j]
+    if mode == "exact":
+        part = _exact_inter(x, y, np.abs(_signed_area(x)), np.abs(_signed_area(y)))
+    else:
+        part = _raster_inter(x, y, _lattice_points(x), _lattice_points(y))
+    inter = np.bincount(k, weights=w[k, i, j] * part, minlength=n)
+    union = _size(a, mode) + _size(b, mode) - inter
+    return _divide(inter, union)
+
+
+def _pairs(a: np.ndarray, b: np.ndarray, mode: str, na=None, nb=None) -> np.ndarray:
+    """Element-wise IoU; pairs of convex quads take the fast kernel."""
+    ok = _convex(a) & _convex(b)
+    good = slice(None) if ok.all() else np.flatnonzero(ok)
+    if mode == "exact":
+        fast = _exact_pairs(a[good], b[good])
+    else:
+        na, nb = (None if v is None else v[good] for v in (na, nb))
+        fast = _raster_pairs(a[good], b[good], na, nb)
+    if isinstance(good, slice):
+        return fast
+    out = np.zeros(a.shape[0])
+    out[good] = fast
+    rest = np.flatnonzero(~ok)
+    out[rest] = _general_pairs(a[rest], b[rest], mode)
     return out
 
 
@@ -238,7 +358,7 @@ def iou(a, b, mode: str = "exact") -> np.ndarray:
     ca, cb = _corners(a), _corners(b)
     if ca.shape != cb.shape:
         raise ValueError(f"iou needs as many rectangles on both sides ({len(ca)} vs {len(cb)})")
-    return _exact_pairs(ca, cb) if mode == "exact" else _raster_pairs(ca, cb)
+    return _pairs(ca, cb, mode)
 
 
 def iou_matrix(a, b, mode: str = "exact") -> np.ndarray:
@@ -254,7 +374,7 @@ def iou_matrix(a, b, mode: str = "exact") -> np.ndarray:
         pb, rb = _bounding_circles(cb)
         d2 = ((pa[:, None] - pb[None]) ** 2).sum(axis=-1)
         i, j = np.nonzero(d2 <= (ra[:, None] + rb[None]) ** 2)
-        out[i, j] = _exact_pairs(ca[i], cb[j])
+        out[i, j] = _pairs(ca[i], cb[j], mode)
     else:
         na, nb = lattice_points(ca), lattice_points(cb)
         lo_a, hi_a = ca.min(axis=1), ca.max(axis=1)
@@ -263,7 +383,7 @@ def iou_matrix(a, b, mode: str = "exact") -> np.ndarray:
             axis=-1
         )
         i, j = np.nonzero(meet)
-        out[i, j] = _raster_pairs(ca[i], cb[j], na[i], nb[j])
+        out[i, j] = _pairs(ca[i], cb[j], mode, na[i], nb[j])
     return out
 
 
@@ -356,12 +476,15 @@ def rank_order(score: np.ndarray) -> np.ndarray:
     return np.argsort(np.where(np.isnan(s), np.inf, -s), kind="stable")
 
 
-def _gt_corners(g: GraspSet, how: str) -> np.ndarray:
+def _gt_shapes(g: GraspSet, how: str) -> tuple[GraspSet, np.ndarray]:
+    """The ground truth as scored and its corners. "kept-rounded" rebuilds every grasp from
+    its rounded corners (its angle too, as GG-CNN's loader does); np.round rounds half to even,
+    as Python's round() there does."""
     if how == "rect":
-        return g.rect_corners
-    if how == "kept":
-        return g.corners
-    return np.round(g.corners)  # round half to even, as Python's round() in GG-CNN's loader
+        return g, g.rect_corners
+    if how == "kept-rounded":
+        g = g.with_corners(np.round(g.corners))
+    return g, g.corners
 
 
 def score(
@@ -371,7 +494,7 @@ def score(
     angle_threshold: float = ANGLE_THRESHOLD,
     top_k: int | None = 1,
     iou_mode: str = "exact",
-    gt_corners: str = "rect",
+    gt_corners: str | None = None,
     table_thresholds: Sequence[float] = TABLE_THRESHOLDS,
 ) -> ScoreReport:
     """Score ``preds`` (image id → predicted grasps) against ``gt`` (image id → ground truth).
@@ -380,10 +503,11 @@ def score(
     ``top_k`` (None: all) of each image are tried against its positive ground truths. Every
     ground-truth image counts, with or without predictions. ``gt_corners``: "rect" (the five
     parameters' rectangles), "kept" (the corners as read) or "kept-rounded" (rounded to integer
-    pixels, as the GG-CNN family's Cornell loader does); kept corners must be convex.
-    A prediction id that is not in ``gt`` is a DataError.
+    pixels, as the GG-CNN family's Cornell loader does); None: ``DEFAULT_GT_CORNERS`` of the
+    mode. A prediction id that is not in ``gt`` is a DataError.
     """
     _check_mode(iou_mode)
+    gt_corners = DEFAULT_GT_CORNERS[iou_mode] if gt_corners is None else gt_corners
     if gt_corners not in GT_CORNERS:
         raise ValueError(f"unknown gt_corners {gt_corners!r}; known: {', '.join(GT_CORNERS)}")
     if top_k is not None and top_k < 1:
@@ -409,9 +533,8 @@ def score(
 
     P = GraspSet.concat(pred_sets)
     G = GraspSet.concat(pos_sets)
-    pc, gc = P.rect_corners, _gt_corners(G, gt_corners)
-    if gt_corners != "rect" and len(G):
-        _check_convex(gc, np.repeat(np.array(ids, dtype=object), n_gt))
+    G, gc = _gt_shapes(G, gt_corners)
+    pc = P.rect_corners
 
     # every (prediction, positive ground truth) pair of every image, without a Python loop
     n_pairs = n_used * n_gt
@@ -466,17 +589,3 @@ def score(
         gt_corners=gt_corners,
         table_thresholds=tuple(float(x) for x in table_thresholds),
     )
-
-
-def _check_convex(c: np.ndarray, owner: np.ndarray) -> None:
-    e = np.roll(c, -1, axis=1) - c
-    f = np.roll(e, -1, axis=1)
-    turn = e[:, :, 0] * f[:, :, 1] - e[:, :, 1] * f[:, :, 0]
-    tol = 1e-9 * np.abs(turn).max(axis=1, keepdims=True)
-    bad = ((turn > tol).any(axis=1)) & ((turn < -tol).any(axis=1))
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise DataError(
-            f"image {owner[k]!r}: ground-truth quadrilateral {c[k].tolist()} is not convex; "
-            f"score with gt_corners='rect' (the five parameters' rectangle)"
-        )

@@ -433,9 +433,115 @@ def test_score_kept_corners_and_rounding():
     # lies inside it → IoU 206.04 / 231
     r = M.score(gt, pred, gt_corners="kept-rounded")
     assert r.top1_iou[0] == pytest.approx(206.04 / 231)
-    bowtie = np.array([[[0, 0], [10, 10], [10, 0], [0, 10]]], dtype=float)
-    with pytest.raises(DataError, match="not convex"):
-        M.score({"s": GraspSet.from_corners(bowtie)}, pred, gt_corners="kept")
+
+
+def test_default_gt_corners_follow_the_mode():
+    # The hand-clicked quad above: exact scores it as read (IoU 1 with itself), raster rounds it
+    # (its 21 × 11 lattice points hold the prediction's 20 × 10 of x ∈ 11..30, y ∈ 11..20)
+    quad = np.array([[[10.4, 10.4], [30.6, 10.4], [30.6, 20.6], [10.4, 20.6]]])
+    gt, pred = {"s": GraspSet.from_corners(quad)}, {"s": GraspSet.from_corners(quad)}
+    r = M.score(gt, pred)
+    assert (r.gt_corners, r.top1_iou[0]) == ("kept", pytest.approx(1.0))
+    r = M.score(gt, pred, iou_mode="raster")
+    assert r.gt_corners == "kept-rounded"
+    assert r.top1_iou[0] == pytest.approx(20 * 10 / (22 * 12))
+
+
+def test_kept_rounded_takes_the_angle_of_the_rounded_corners():
+    # p0 = (10.5, 10.5), p1 = (20.4, 15.6): as read the opening points atan(5.1 / 9.9) = 27.3°
+    # from the x axis. Rounded half to even (Python's round, as in GG-CNN's loader) p0 is
+    # (10, 10), p1 (20, 16): atan(6 / 10) = 30.96°, past 30° from a prediction at 0°. (Rounded
+    # half up, p0 would be (11, 11): atan(5 / 9) = 29.05°, a match.)
+    quad = np.array([[[10.5, 10.5], [20.4, 15.6], [15.2, 25.6], [5.2, 20.6]]])
+    g = GraspSet.from_corners(quad)
+    pred = {"s": GraspSet.from_params(g.x, g.y, 11, 11, 0.0)}
+    kept = M.score({"s": g}, pred, gt_corners="kept")
+    assert np.rad2deg(kept.top1_angle_error[0]) == pytest.approx(np.rad2deg(np.arctan2(5.1, 9.9)))
+    assert kept.n_correct == 1 and kept.top1_iou[0] > 0.5
+    for mode in M.IOU_MODES:
+        r = M.score({"s": g}, pred, gt_corners="kept-rounded", iou_mode=mode)
+        assert np.rad2deg(r.top1_angle_error[0]) == pytest.approx(np.rad2deg(np.arctan2(6, 10)))
+        assert r.n_correct == 0 and r.top1_iou[0] > 0.5
+
+
+# -- quads that are not convex -------------------------------------------------------------------
+# A dart: (0,0) → (4,0) → (4,4) → (2,1), reflex at (2,1). Shoelace area
+# ½·(0 + 16 + (4·1 − 2·4) + 0) = 6. Its lattice points, row by row (left edge x = 2y below row 1,
+# x = 2 + ⅔(y − 1) above, right edge x = 4): rows 0..4 hold 5, 3, 2, 1, 1 = 12.
+DART = np.array([[[0, 0], [4, 0], [4, 4], [2, 1]]], dtype=float)
+# A bow tie: (0,0) → (6,4) → (6,0) → (0,2). Edges y = 2x/3 and y = 2 − x/3 cross at X = (2, 4/3).
+# Lobes (0,0),(2,4/3),(0,2): area ½·2·2 = 2, and (2,4/3),(6,4),(6,0): ½·4·4 = 8; together 10
+# (the shoelace formula gives their difference, 6). Lattice points: the left lobe holds
+# (0,0), (0,1), (1,1), (0,2) = 4; the right one rows 0..4: 1, 4 (x 3..6), 4, 2 (x 5, 6), 1 = 12;
+# X is no lattice point, so 16.
+BOWTIE = np.array([[[0, 0], [6, 4], [6, 0], [0, 2]]], dtype=float)
+
+
+def test_dart_both_argument_orders():
+    # inside [0,4]² (area 16, 25 points): exact 6/16, raster 12/25
+    square = box(0, 0, 4, 4)
+    assert M.polygon_area(DART).tolist() == [6.0] and M.lattice_points(DART).tolist() == [12]
+    for a, b in ((DART, square), (square, DART)):
+        assert one(a, b) == pytest.approx(6 / 16, abs=1e-12)
+        assert one(a, b, "raster") == pytest.approx(12 / 25)
+    # [2,6]×[0,4] cuts the dart at x = 2: (2,0),(4,0),(4,4),(2,1), area ½·(16 − 4 − 2) = 5,
+    # union 6 + 16 − 5 = 17. (Clipping the square by the dart's four half-planes would give 2.)
+    right = box(2, 0, 6, 4)
+    assert one(right, DART) == pytest.approx(5 / 17, abs=1e-12)
+    assert one(DART, right) == pytest.approx(5 / 17, abs=1e-12)
+    # shared points: the dart's at x ≥ 2: rows 0..4 hold 3, 3, 2, 1, 1 = 10; union 12 + 25 − 10
+    assert one(right, DART, "raster") == pytest.approx(10 / 27)
+
+
+def test_bowtie_is_its_two_lobes():
+    frame = box(0, 0, 6, 4)  # area 24, 7 × 5 = 35 points, holds the whole bow tie
+    assert M.polygon_area(BOWTIE) == pytest.approx([10.0])
+    assert float(shapely.area(shapely.make_valid(shapely.polygons(BOWTIE[0])))) == 10.0
+    assert M.lattice_points(BOWTIE).tolist() == [16]
+    for a, b in ((BOWTIE, frame), (frame, BOWTIE)):
+        assert one(a, b) == pytest.approx(10 / 24, abs=1e-12)
+        assert one(a, b, "raster") == pytest.approx(16 / 35)
+    assert one(BOWTIE, BOWTIE) == pytest.approx(1.0) and one(BOWTIE, BOWTIE, "raster") == 1.0
+    # the right lobe alone, the triangle (2,4/3),(6,4),(6,0): 8 / 10 exact, 12 / 16 raster
+    lobe = np.array([[[2, 4 / 3], [6, 4], [6, 0], [6, 0]]])
+    assert one(lobe, BOWTIE) == pytest.approx(0.8, abs=1e-12)
+    assert one(lobe, BOWTIE, "raster") == pytest.approx(12 / 16)
+    # scored as kept ground truth, not refused
+    r = M.score({"s": GraspSet.from_corners(BOWTIE)}, {"s": GraspSet.from_corners(frame)})
+    assert r.top1_iou[0] == pytest.approx(10 / 24)
+
+
+def hand_clicked(rng, n: int, jitter: float) -> np.ndarray:
+    """Rectangles with every corner moved by up to ``jitter`` px: many not convex, some crossed."""
+    p = np.column_stack(
+        [rng.uniform(5, 40, (n, 2)), rng.uniform(2, 20, (n, 2)), rng.uniform(0, np.pi, n)]
+    )
+    return corners(p) + rng.uniform(-jitter, jitter, (n, 4, 2))
+
+
+def test_general_quads_agree_with_shapely():
+    # shapely's exact intersection of make_valid polygons (a crossed quad: its two lobes), and
+    # its covers() on every lattice point for the raster count
+    rng = np.random.default_rng(11)
+    a, b = hand_clicked(rng, 400, 6.0), hand_clicked(rng, 400, 6.0)
+    kinds = M._convex(a) & M._convex(b)
+    assert 40 < (~kinds).sum() < 400  # both kinds present
+    pa = shapely.make_valid(shapely.polygons(a))
+    pb = shapely.make_valid(shapely.polygons(b))
+    inter = shapely.area(shapely.intersection(pa, pb))
+    ref = inter / (shapely.area(pa) + shapely.area(pb) - inter)
+    np.testing.assert_allclose(M.iou(a, b), ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(M.polygon_area(a), shapely.area(pa), atol=1e-9)
+    gx, gy = np.meshgrid(np.arange(60), np.arange(60))
+    pts = shapely.points(gx.ravel(), gy.ravel())
+    k = 120
+    ca = np.array([shapely.covers(p, pts) for p in pa[:k]])
+    cb = np.array([shapely.covers(p, pts) for p in pb[:k]])
+    assert M.lattice_points(a[:k]).tolist() == ca.sum(axis=1).tolist()
+    ref = (ca & cb).sum(axis=1) / np.maximum((ca | cb).sum(axis=1), 1)
+    np.testing.assert_allclose(M.iou(a[:k], b[:k], "raster"), ref, atol=1e-12)
+    # pairwise goes the same way
+    np.testing.assert_allclose(M.iou_matrix(a[:30], b[:30]).diagonal(), M.iou(a[:30], b[:30]))
 
 
 def test_score_no_images():
