@@ -361,3 +361,190 @@ def test_help_documents_every_option():
         "--ignore-unknown",
     ):
         assert opt in r.output
+
+
+# -- the community's evaluation, written from its definition ------------------------------------
+# GR-ConvNet's GraspRectangle.iou (utils/dataset_processing/grasp.py), as published: ground truth
+# read by its Cornell loader (each corner [round(y), round(x)], Python's round: half to even);
+# predictions drawn by Grasp.as_gr from (row, col), angle (counter-clockwise), length, width; the
+# angle of a rectangle is that of its p0→p1 (atan2(−drow, dcol), folded into [−π/2, π/2)); more
+# than 30° apart → IoU 0; else each polygon's pixels by skimage.draw.polygon (≥ 0.18): the
+# lattice points from max(0, min) (truncated) to ceil(max) in rows and columns that its
+# point_in_polygon (O'Rourke's crossing count, ray to the right, 1e-12 vertex tolerance) does not
+# call outside; IoU = shared / either. Nothing below uses graspdata's kernels or reader.
+def _lattice_of(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The polygon's pixels, each as row · 2**20 + col."""
+    r0, r1 = int(max(0.0, rows.min())), math.ceil(rows.max())
+    c0, c1 = int(max(0.0, cols.min())), math.ceil(cols.max())
+    if r1 < r0 or c1 < c0:
+        return np.zeros(0, int)
+    rr, cc = np.meshgrid(np.arange(r0, r1 + 1), np.arange(c0, c1 + 1), indexing="ij")
+    rr, cc = rr.ravel().astype(float), cc.ravel().astype(float)
+    vertex = np.zeros(rr.size, bool)
+    right = np.zeros(rr.size, int)
+    left = np.zeros(rr.size, int)
+    x1, y1 = cols[-1] - cc, rows[-1] - rr
+    for i in range(len(rows)):
+        x0, y0 = cols[i] - cc, rows[i] - rr
+        vertex |= (np.abs(x0) < 1e-12) & (np.abs(y0) < 1e-12)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at = (x0 * y1 - x1 * y0) / (y1 - y0)
+        right += ((y0 > 0) != (y1 > 0)) & (at > 0)
+        left += ((y0 < 0) != (y1 < 0)) & (at < 0)
+        x1, y1 = x0, y0
+    keep = vertex | ((right % 2) != (left % 2)) | (right % 2 == 1)
+    return (rr[keep].astype(int) << 20) + cc[keep].astype(int)
+
+
+def _gr_angle(pts: np.ndarray) -> float:
+    drow, dcol = pts[1, 0] - pts[0, 0], pts[1, 1] - pts[0, 1]
+    return (math.atan2(-drow, dcol) + math.pi / 2) % math.pi - math.pi / 2
+
+
+def _angle_ok(a: np.ndarray, b: np.ndarray) -> bool:
+    return abs((_gr_angle(a) - _gr_angle(b) + math.pi / 2) % math.pi - math.pi / 2) <= math.pi / 6
+
+
+def _as_gr(row, col, angle, length, width) -> np.ndarray:
+    """(row, col) corners of a predicted grasp, GR-ConvNet's Grasp.as_gr."""
+    xo, yo = math.cos(angle), math.sin(angle)
+    r1, c1 = row + length / 2 * yo, col - length / 2 * xo
+    r2, c2 = row - length / 2 * yo, col + length / 2 * xo
+    hw = width / 2
+    return np.array(
+        [
+            [r1 - hw * xo, c1 - hw * yo],
+            [r2 - hw * xo, c2 - hw * yo],
+            [r2 + hw * xo, c2 + hw * yo],
+            [r1 + hw * xo, c1 + hw * yo],
+        ]
+    )
+
+
+def _raster_iou(p: np.ndarray, g: np.ndarray) -> float:
+    a, b = _lattice_of(p[:, 0], p[:, 1]), _lattice_of(g[:, 0], g[:, 1])
+    union = np.union1d(a, b).size
+    return np.intersect1d(a, b, assume_unique=True).size / union if union else 0.0
+
+
+def _exact_iou(p: np.ndarray, g: np.ndarray) -> float:
+    import shapely
+
+    pa, pb = (shapely.make_valid(shapely.Polygon(q[:, ::-1])) for q in (p, g))
+    inter = shapely.intersection(pa, pb).area
+    return inter / (pa.area + pb.area - inter)
+
+
+def _cornell_quads(path: Path, rounded: bool) -> list[np.ndarray]:
+    """(row, col) corners of every rectangle of a Cornell file, read line by line."""
+    vals = [[float(v) for v in ln.split()] for ln in path.read_text().splitlines() if ln.strip()]
+    out = []
+    for k in range(0, len(vals), 4):
+        q = np.array([[y, x] for x, y in vals[k : k + 4]])
+        out.append(np.array([[round(y), round(x)] for y, x in q], float) if rounded else q)
+    return out
+
+
+def _community_case(tmp: Path, n_img: int = 1000, seed: int = 9):
+    """Ground truth written as Cornell files by the project's writer, hand-clicked-like (moved
+    corners: whole pixels, 3-decimal fractions, exact halves, a few crossed or dented quads, some
+    near the image's top-left edge, negatives beside them), and a predictions JSON (GG-CNN angle
+    convention) whose best-scored grasp sits near the thresholds: shifted to an IoU near 0.25
+    and, for a third, turned by 28°..32°."""
+    rng = np.random.default_rng(seed)
+    samples, entries = [], []
+    for k in range(n_img):
+        n = int(rng.integers(1, 5))
+        edge = rng.random() < 0.08
+        ctr = (
+            rng.uniform(0, 25, (n, 2))
+            if edge
+            else rng.uniform(60, 420, 2) + rng.normal(0, 20, (n, 2))
+        )
+        w, h = rng.uniform(15, 45, n), rng.uniform(8, 25, n)
+        theta = rng.uniform(0, np.pi, n)
+        c = GraspSet.from_params(ctr[:, 0], ctr[:, 1], w, h, theta).corners
+        c = c + rng.uniform(-1.5, 1.5, c.shape)
+        style = rng.random()
+        if style < 0.3:
+            c = np.round(c)
+        elif style < 0.45:
+            c = np.floor(c) + 0.5  # halves: rounding half to even matters
+        else:
+            c = np.round(c, 3)
+        if rng.random() < 0.05:  # one corner pulled far: dented or crossed
+            c[rng.integers(n), rng.integers(4)] += rng.uniform(-15, 15, 2)
+        labels = np.ones(n, bool)
+        if rng.random() < 0.2:
+            c = np.concatenate([c, c[:1] + 3.0])
+            labels = np.append(labels, False)
+        samples.append(Sample(f"pcd{100 + k:04d}", GraspSet.from_corners(c, label=labels)))
+
+        j = int(rng.integers(n))
+        g = GraspSet.from_corners(c[j : j + 1])
+        a = rng.uniform(0, 2 * np.pi)
+        extent = 1 / math.hypot(math.cos(a) / g.w[0], math.sin(a) / g.h[0])
+        shift = extent * rng.uniform(0.4, 0.7)
+        d = math.radians(rng.uniform(28, 32) if rng.random() < 0.33 else rng.uniform(-12, 12))
+        top = [
+            g.x[0] + shift * math.cos(a + g.theta[0]),
+            g.y[0] + shift * math.sin(a + g.theta[0]),
+            g.w[0] * rng.uniform(0.85, 1.15),
+            g.h[0] * rng.uniform(0.85, 1.15),
+            -(g.theta[0] + d),  # GG-CNN: counter-clockwise on screen
+        ]
+        rows = [top + [0.9]] + [
+            [*rng.uniform(0, 480, 2), 30.0, 15.0, rng.uniform(-1.5, 1.5), rng.uniform(0, 0.8)]
+            for _ in range(int(rng.integers(0, 3)))
+        ]
+        keys = ("x", "y", "w", "h", "theta", "score")
+        entries.append(
+            {
+                "image": samples[-1].id,
+                "grasps": [dict(zip(keys, map(float, r), strict=True)) for r in rows],
+            }
+        )
+    dst = tmp / "community_gt"
+    with staged_dir(dst) as stage:
+        converters.write(Dataset(samples), stage, "cornell", WriteOptions(images="none"))
+    preds = write_json(
+        tmp / "community.json", {"angle_convention": "ggcnn", "predictions": entries}
+    )
+    return dst, preds, entries
+
+
+def _reference(gt: Path, entries: list[dict], raster: bool) -> list[bool]:
+    out = []
+    for e in entries:
+        top = max(e["grasps"], key=lambda g: g["score"])
+        p = _as_gr(top["y"], top["x"], top["theta"], top["w"], top["h"])
+        quads = _cornell_quads(gt / f"{e['image']}cpos.txt", rounded=raster)
+        iou = _raster_iou if raster else _exact_iou
+        out.append(any(_angle_ok(p, q) and iou(p, q) > 0.25 for q in quads))
+    return out
+
+
+def test_defaults_reproduce_the_community_evaluation(tmp_path):
+    gt, preds, entries = _community_case(tmp_path)
+    assert len(entries) >= 1000
+
+    def per_image(*opts):
+        r = run(preds, "--gt", gt, "--json", *opts)
+        assert r.exit_code == 0, r.output
+        rep = json.loads(r.stdout)
+        assert [row["image"] for row in rep["per_image"]] == [e["image"] for e in entries]
+        return rep, [row["correct"] for row in rep["per_image"]]
+
+    refs = {}
+    for mode, corners in (("raster", "kept-rounded"), ("exact", "kept")):
+        ref = refs[mode] = _reference(gt, entries, raster=mode == "raster")
+        assert 0.3 < np.mean(ref) < 0.7  # decisions go both ways
+        rep, got = per_image("--iou-mode", mode) if mode == "raster" else per_image()
+        assert (rep["iou_mode"], rep["gt_corners"]) == (mode, corners)
+        near = sum(abs(row["match_iou"] - 0.25) < 0.02 for row in rep["per_image"])
+        assert near >= 100  # many images a hair from the threshold
+        wrong = [e["image"] for e, a, b in zip(entries, got, ref, strict=True) if a != b]
+        assert wrong == []
+    # the case is sensitive: the rectangles of the five parameters decide images the other way
+    _, rect = per_image("--iou-mode", "raster", "--gt-corners", "rect")
+    assert sum(a != b for a, b in zip(rect, refs["raster"], strict=True)) >= 10

@@ -100,10 +100,9 @@ def _num(v: float) -> float | None:
 @click.option(
     "--gt-corners",
     type=click.Choice(metrics.GT_CORNERS),
-    default="rect",
-    show_default=True,
-    help="Ground-truth shape: rect (the rectangle of x, y, w, h, θ), kept (the corners as read), "
-    "kept-rounded (rounded to whole pixels, as GG-CNN's Cornell loader does).",
+    help="Ground-truth shape: kept (the corners as read; default with --iou-mode exact), "
+    "kept-rounded (each corner rounded to whole pixels, as GG-CNN's Cornell loader does; default "
+    "with --iou-mode raster), rect (the rectangle of x, y, w, h, θ).",
 )
 @click.option(
     "--default-jaw",
@@ -135,7 +134,7 @@ def score(
     angle_deg: float,
     top_k: int | None,
     iou_mode: str,
-    gt_corners: str,
+    gt_corners: str | None,
     default_jaw: float | None,
     ignore_unknown: bool,
     per_image: Path | None,
@@ -151,6 +150,7 @@ def score(
     with IoU > --iou. Accuracy = correct images / ground-truth images; images without a
     prediction count as failures and are listed.
     """
+    gt_corners = gt_corners or metrics.DEFAULT_GT_CORNERS[iou_mode]
     if per_image is not None and per_image.exists() and per_image.is_dir():
         raise UsageError(f"--per-image {per_image} is a folder")
     click.echo(f"reading ground truth {gt_path} ...", err=True)
@@ -201,7 +201,8 @@ def score(
             "skipped_records": len(gt.skips),
         },
         "predictions": {"path": str(preds), "entries": len(pr.entries), "grasps": pr.n_grasps},
-        "per_image": None if per_image is None else str(per_image),
+        "per_image_csv": None if per_image is None else str(per_image),
+        "per_image": per_image_rows(report),
     }
     if as_json:
         echo_json(summary)
@@ -254,26 +255,39 @@ def format_report(report: metrics.ScoreReport, s: dict) -> str:
     return "\n".join(lines)
 
 
+def per_image_rows(report: metrics.ScoreReport) -> list[dict]:
+    """One record per ground-truth image (PER_IMAGE_COLUMNS); None where a value does not
+    exist (no prediction)."""
+    rows = []
+    for i, sid in enumerate(report.ids):
+        has = bool(report.n_pred[i])
+        vals = [
+            sid,
+            int(report.n_gt[i]),
+            int(report.n_pred[i]),
+            bool(report.correct[i]),
+            _num(report.top1_iou[i]),
+            _num(math.degrees(report.top1_angle_error[i])),
+            _num(report.match_iou[i]) if has else None,
+            int(report.first_correct[i]) or None,
+        ]
+        rows.append(dict(zip(PER_IMAGE_COLUMNS, vals, strict=True)))
+    return rows
+
+
+def _cell(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if v is None:
+        return ""
+    return repr(v) if isinstance(v, float) else str(v)
+
+
 def per_image_csv(report: metrics.ScoreReport) -> str:
-    """One row per ground-truth image; empty cells where a value does not exist."""
+    """The per-image records as CSV: empty cells for None, correct as true / false."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(PER_IMAGE_COLUMNS)
-
-    def cell(v: float) -> str:
-        return "" if not math.isfinite(v) else repr(float(v))
-
-    for i, sid in enumerate(report.ids):
-        w.writerow(
-            [
-                sid,
-                int(report.n_gt[i]),
-                int(report.n_pred[i]),
-                "true" if report.correct[i] else "false",
-                cell(report.top1_iou[i]),
-                cell(math.degrees(report.top1_angle_error[i])),
-                cell(report.match_iou[i]) if report.n_pred[i] else "",
-                int(report.first_correct[i]) or "",
-            ]
-        )
+    for row in per_image_rows(report):
+        w.writerow([_cell(v) for v in row.values()])
     return buf.getvalue()
