@@ -16,6 +16,12 @@ from .schema import GraspSet
 ERROR, WARNING = "error", "warning"
 XML_FORMATS = ("labelimg2", "rolabelimg")
 TWO_PI = 2 * np.pi
+NEAR_PX = 1.0  # near-duplicate: every corner at most this far from the other grasp's
+# corner correspondences of one quad to another: 4 starting corners × 2 windings
+_MATCHINGS = np.array(
+    [[0, 1, 2, 3], [1, 2, 3, 0], [2, 3, 0, 1], [3, 0, 1, 2]]
+    + [[0, 3, 2, 1], [3, 2, 1, 0], [2, 1, 0, 3], [1, 0, 3, 2]]
+)
 
 
 # -- geometry -------------------------------------------------------------------------------
@@ -184,6 +190,7 @@ CODES = {
     "degenerate": "zero-area or degenerate grasp (w or h below 1 px, or quad area below 1 px²)",
     "not-rectangle": "a kept quad is further than --tolerance px from a rectangle",
     "duplicate": "the same grasp (same label) appears more than once in a sample",
+    "near-duplicate": "every corner within NEAR_PX of another grasp's (same label and sample)",
     "wh-swapped": "w/h order against the dataset's majority (a convention mix-up?)",
 }
 
@@ -272,7 +279,9 @@ def validate(
         area = quad_area(g.corners)
         finite = np.isfinite(g.corners).all(axis=(1, 2))
         degenerate = ~finite | (g.w < 1) | (g.h < 1) | ~(area >= 1)
-        dup = _duplicates(g, start)
+        keys = _duplicate_keys(g, start)
+        dup = _duplicates(keys)
+        near = _near_duplicates(g, start, keys)
         swapped = _wh_swapped(g, start, len(ds.samples))
     for k, s in enumerate(ds.samples):
         f = _file_of(s)
@@ -334,6 +343,9 @@ def validate(
                     sample=s.id,
                 )
             )
+        pairs = near[slice(*np.searchsorted(near[:, 0], [lo, hi]))] - lo
+        if pairs.size:
+            problems += _near_problems(s, pairs, g.corners[sl])
         if swapped[k] is not None:
             problems.append(Problem(WARNING, "wh-swapped", f, swapped[k], sample=s.id))
         ang = _angle_units(s, angle_unit, ds.format)
@@ -383,10 +395,9 @@ def _image_checks(s: Sample, f: str, decode: bool, problems: list[Problem]):
     return got
 
 
-def _duplicates(g: GraspSet, start: np.ndarray) -> np.ndarray:
-    """(N,) True for a grasp equal (to 0.01 px, 1e-4 rad; same label) to an earlier one of
-    its sample."""
-    n = len(g)
+def _duplicate_keys(g: GraspSet, start: np.ndarray) -> np.ndarray:
+    """(N, 7) rows equal for grasps that are the same (sample, label; centre, w, h to 0.01 px,
+    θ to 1e-4 rad)."""
     sample_idx = np.repeat(np.arange(len(start) - 1), np.diff(start))
     th = np.round(g.theta, 4)
     th = np.where(th >= np.round(np.pi, 4), 0.0, th)
@@ -394,11 +405,100 @@ def _duplicates(g: GraspSet, start: np.ndarray) -> np.ndarray:
         [sample_idx, g.label.astype(np.int64), *(np.round(a, 2) for a in (g.x, g.y, g.w, g.h)), th],
         axis=1,
     )
-    keys = np.nan_to_num(keys, nan=-1e18)
+    return np.nan_to_num(keys, nan=-1e18)
+
+
+def _duplicates(keys: np.ndarray) -> np.ndarray:
+    """(N,) True for a grasp whose key equals an earlier one's."""
     _, first = np.unique(keys, axis=0, return_index=True)
-    dup = np.ones(n, bool)
+    dup = np.ones(len(keys), bool)
     dup[first] = False
     return dup
+
+
+def _near_duplicates(g: GraspSet, start: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """(P, 2) global indices i < j of grasps of one sample and label whose kept corners match
+    one to one (any start corner, either winding) within NEAR_PX, and that are not exact
+    duplicates. Candidates come from 1-px cells of the centres (which then lie within NEAR_PX
+    of each other): each grasp meets those of its own and the 8 neighbouring cells, found by
+    sorting and searchsorted instead of all pairs."""
+    c = g.corners
+    ok = np.isfinite(c).all(axis=(1, 2))
+    idx = np.flatnonzero(ok)
+    if idx.size < 2:
+        return np.zeros((0, 2), np.int64)
+    sample_idx = np.repeat(np.arange(len(start) - 1), np.diff(start))[idx]
+    group = sample_idx * 2 + g.label[idx].astype(np.int64)
+    cell = np.floor(c[idx].mean(axis=1) / NEAR_PX).astype(np.int64)
+    cell -= cell.min(axis=0) - 1  # ≥ 1, so the neighbours of the first cells are ≥ 0
+    nx, ny = cell[:, 0].max() + 2, cell[:, 1].max() + 2
+    key = (group * ny + cell[:, 1]) * nx + cell[:, 0]
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    firsts, seconds = [], []
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            target = key + dy * nx + dx
+            lo = np.searchsorted(sk, target, "left")
+            hi = np.searchsorted(sk, target, "right")
+            cnt = hi - lo
+            a = np.repeat(np.arange(idx.size), cnt)
+            b = order[np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(cnt.sum())]
+            firsts.append(a)
+            seconds.append(b)
+    a, b = np.concatenate(firsts), np.concatenate(seconds)
+    keep = a < b  # each pair once (it was found from both sides)
+    a, b = idx[a[keep]], idx[b[keep]]
+    gap = np.linalg.norm(c[a][:, None, :, :] - c[b][:, _MATCHINGS, :], axis=-1).max(axis=-1)
+    near = (gap.min(axis=1) <= NEAR_PX) & ~(keys[a] == keys[b]).all(axis=1)
+    pairs = np.stack([a[near], b[near]], axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def _grasp_places(s: Sample) -> list[tuple[str, int | None]]:
+    """(file, 1-based line) of each grasp of ``s``: the line of its first corner in a Cornell
+    cpos / cneg file; elsewhere the annotation file without a line."""
+    from .converters.base import read_text
+    from .converters.cornell import parse_rectangles, read_corners
+
+    n = len(s.grasps)
+    files = [s.meta.get("positives"), s.meta.get("negatives")]
+    if s.meta.get("layout") not in ("cornell", "ivalab", "ocid"):
+        return [(_file_of(s), None)] * n
+    out = []
+    for f, label in zip(files, (True, False), strict=True):
+        if f is None:
+            continue
+        _, firsts, _ = parse_rectangles(read_text(Path(f)), f)
+        _, skips = read_corners(Path(f), s.meta.get("edge", "first"))
+        left_out = {sk.line for sk in skips}  # degenerate rectangles are among the well-formed
+        lines = [int(ln) for ln in firsts if int(ln) not in left_out]
+        if len(lines) != int((s.grasps.label == label).sum()):
+            return [(_file_of(s), None)] * n
+        out += [(str(f), ln) for ln in lines]
+    return out if len(out) == n else [(_file_of(s), None)] * n
+
+
+def _near_problems(s: Sample, pairs: np.ndarray, corners: np.ndarray) -> list[Problem]:
+    """One warning per near-duplicate pair (indices within the sample), naming both places."""
+    places = _grasp_places(s)
+    out = []
+    for i, j in pairs.tolist():
+        gap = np.linalg.norm(corners[i][None] - corners[j][_MATCHINGS], axis=-1).max(axis=-1)
+        (_, li), (f, lj) = places[i], places[j]  # one label: one file
+        at = "" if li is None else f" (line {li})"
+        out.append(
+            Problem(
+                WARNING,
+                "near-duplicate",
+                f,
+                f"grasp {j} repeats grasp {i}{at}: every corner within {gap.min():.2f} px of "
+                "its (corner order or winding may differ)",
+                lj,
+                sample=s.id,
+            )
+        )
+    return out
 
 
 def _wh_swapped(g: GraspSet, start: np.ndarray, n_samples: int) -> list[str | None]:

@@ -196,8 +196,11 @@ def test_validate_xml_angle_units_and_size(tmp_path):
 def test_radians_read_as_degrees_are_flagged(sample_data):
     code, probs = _problems(sample_data / "labelimg2", "--angle-unit", "deg")
     assert code == 0  # warnings only
-    assert {p["code"] for p in probs} == {"radians-in-degrees"}
-    assert len(probs) == len(list((sample_data / "labelimg2").glob("*.xml")))
+    # read as degrees, the angles of neighbouring grasps differ by a few hundredths of a
+    # degree: some become near-duplicates, a consequence of the unit
+    assert {p["code"] for p in probs} == {"radians-in-degrees", "near-duplicate"}
+    units = [p for p in probs if p["code"] == "radians-in-degrees"]
+    assert len(units) == len(list((sample_data / "labelimg2").glob("*.xml")))
 
 
 def test_clean_synthetic_data_has_no_problem(tmp_path, sample_data):
@@ -233,3 +236,97 @@ def test_warnings_alone_exit_zero_unless_fail_on_warning(tmp_path):
     assert RUN(main, ["validate", str(tmp_path)]).exit_code == 0
     r = RUN(main, ["validate", str(tmp_path), "--fail-on", "warning"])
     assert r.exit_code == 1 and "[duplicate]" in r.output and "pcd0000cpos.txt" in r.output
+
+
+# -- near-duplicates ------------------------------------------------------------------------------
+def _moved(quad, dx, dy=0.0):
+    return [(x + dx, y + dy) for x, y in quad]
+
+
+def _near(path: Path) -> list[dict]:
+    return [p for p in _problems(path, "--from", "cornell")[1] if p["code"] == "near-duplicate"]
+
+
+def test_near_duplicates_by_hand(tmp_path):
+    _png(tmp_path / "pcd0000r.png", 100, 80)
+    _png(tmp_path / "pcd0001r.png", 100, 80)
+    E = [(60, 30), (90, 30), (90, 45), (60, 45)]
+    # pcd0000cpos.txt: A (lines 1-4); a NaN record (5-8, skipped); A moved 0.9 px (9-12):
+    # flagged; A moved 1.1 px (13-16): not, though it is 0.2 px from the 0.9 one — flagged with
+    # that one; E (17-20) and E reversed (p0, p3, p2, p1) moved 0.5 px (21-24): flagged; E
+    # written from p2, moved (0.3, 0.3) (25-28): flagged with both E's.
+    _rects(
+        tmp_path / "pcd0000cpos.txt",
+        A,
+        NAN,
+        _moved(A, 0.9),
+        _moved(A, 1.1),
+        E,
+        _moved([E[0], E[3], E[2], E[1]], 0.5),
+        _moved(E[2:] + E[:2], 0.3, 0.3),
+    )
+    # pcd0001: A and A once more (an exact duplicate: the other check), and A moved 0.5 px in
+    # the negatives (another label: not a near-duplicate)
+    _rects(tmp_path / "pcd0001cpos.txt", A, A)
+    _rects(tmp_path / "pcd0001cneg.txt", _moved(A, 0.5))
+    near = _near(tmp_path)
+    got = [(Path(p["file"]).name, p["line"], p["message"].split(":")[0]) for p in near]
+    assert got == [
+        ("pcd0000cpos.txt", 9, "grasp 1 repeats grasp 0 (line 1)"),
+        ("pcd0000cpos.txt", 13, "grasp 2 repeats grasp 1 (line 9)"),
+        ("pcd0000cpos.txt", 21, "grasp 4 repeats grasp 3 (line 17)"),
+        ("pcd0000cpos.txt", 25, "grasp 5 repeats grasp 3 (line 17)"),
+        ("pcd0000cpos.txt", 25, "grasp 5 repeats grasp 4 (line 21)"),
+    ]
+    # gaps: 0.90; 0.20; 0.50; (0.3, 0.3) → 0.42; (0.3 − 0.5, 0.3) off the reversed one → 0.36
+    assert [p["message"].split("within ")[1][:4] for p in near] == [
+        "0.90",
+        "0.20",
+        "0.50",
+        "0.42",
+        "0.36",
+    ]
+    assert all(p["level"] == "warning" for p in near)
+
+
+def _brute_force_near(files: list[Path]) -> list[tuple[str, int, int]]:
+    """Every pair of rectangles of one file (4 lines each, NaN ones left out) whose corners
+    match within 1 px for one of the 8 corner correspondences, tried one by one."""
+    orders = [[0, 1, 2, 3], [1, 2, 3, 0], [2, 3, 0, 1], [3, 0, 1, 2]]
+    orders += [o[::-1] for o in orders]
+    found = []
+    for f in files:
+        rows = [ln.split() for ln in f.read_text().splitlines() if ln.strip()]
+        quads = [
+            (k + 1, [tuple(map(float, r)) for r in rows[k : k + 4]])
+            for k in range(0, len(rows) - 3, 4)
+        ]
+        quads = [(ln, q) for ln, q in quads if not any(math.isnan(v) for p in q for v in p)]
+        for i, (la, a) in enumerate(quads):
+            for lb, b in quads[i + 1 :]:
+                if any(all(math.dist(a[m], b[o[m]]) <= 1.0 for m in range(4)) for o in orders):
+                    found.append((f.name, la, lb))
+    return found
+
+
+def test_near_duplicates_on_the_real_release(corpus, tmp_path):
+    src = corpus / "cornell-release" / "01"
+    files = sorted(src.glob("*cpos.txt")) + sorted(src.glob("*cneg.txt"))
+    expected = _brute_force_near(files)
+    assert len(_near(src)) == len(expected)  # the release as downloaded: 0 (closest pair 12 px)
+    # one of its files with its first rectangle clicked again, reversed and 0.4 px off
+    text = (src / "pcd0150cpos.txt").read_text()
+    rows = [ln.split() for ln in text.splitlines() if ln.strip()]
+    first = [(float(x), float(y)) for x, y in rows[:4]]
+    d = tmp_path / "01"
+    d.mkdir()
+    (d / "pcd0150r.png").write_bytes((src / "pcd0150r.png").read_bytes())
+    again = "".join(f"{x + 0.4} {y - 0.4}\r\n" for x, y in first[::-1])
+    (d / "pcd0150cpos.txt").write_text(text + again, newline="")
+    expected = _brute_force_near([d / "pcd0150cpos.txt"])
+    n = len(rows) // 4
+    assert expected == [("pcd0150cpos.txt", 1, 4 * n + 1)]
+    near = _near(d)
+    assert [(p["line"], p["message"].split(":")[0]) for p in near] == [
+        (4 * n + 1, f"grasp {n} repeats grasp 0 (line 1)")
+    ]
