@@ -258,12 +258,31 @@ def _orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 
 def _convex(c: np.ndarray) -> np.ndarray:
-    """(n,) True where the quad turns one way only (collinear corners allowed)."""
-    e = np.roll(c, -1, axis=1) - c
-    f = np.roll(e, -1, axis=1)
-    turn = e[:, :, 0] * f[:, :, 1] - e[:, :, 1] * f[:, :, 0]
-    tol = 1e-9 * np.abs(turn).max(axis=1, keepdims=True)
-    return ~((turn > tol).any(axis=1) & (turn < -tol).any(axis=1))
+    """(n,) True where the quad is convex: its diagonals meet (each has the other two corners
+    on its two sides, or on it). A convex quad taken for a dented one (rounding) only costs
+    time: its pieces make the same region."""
+    p0, p1, p2, p3 = c[:, 0], c[:, 1], c[:, 2], c[:, 3]
+    return (_orient(p0, p2, p1) * _orient(p0, p2, p3) <= 0) & (
+        _orient(p1, p3, p0) * _orient(p1, p3, p2) <= 0
+    )
+
+
+def _convexity(a, c: np.ndarray) -> np.ndarray | None:
+    """All True for a GraspSet (whose rectangles are used), else None: to be checked."""
+    return np.ones(c.shape[0], bool) if isinstance(a, GraspSet) else None
+
+
+def _may_meet(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:
+    """(n,) False where the pair surely has IoU 0: bounding circles (exact) or lattice boxes
+    (raster) apart."""
+    if mode == "exact":
+        ca, ra = _bounding_circles(a)
+        cb, rb = _bounding_circles(b)
+        return ((ca - cb) ** 2).sum(axis=1) <= (ra + rb) ** 2
+    ba, bb = _boxes(a), _boxes(b)
+    return (np.maximum(ba[0], bb[0]) <= np.minimum(ba[1], bb[1])) & (
+        np.maximum(ba[2], bb[2]) <= np.minimum(ba[3], bb[3])
+    )
 
 
 def _pieces(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -304,11 +323,18 @@ def _pieces(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _size(c: np.ndarray, mode: str) -> np.ndarray:
-    """Area (exact) or lattice points (raster) of each quad's region."""
-    p, s = _pieces(c)
-    flat = p.reshape(-1, 4, 2)
-    each = np.abs(_signed_area(flat)) if mode == "exact" else _lattice_points(flat)
-    return (s * each.reshape(s.shape)).sum(axis=1)
+    """Area (exact) or lattice points (raster, int) of each quad's region."""
+    if mode == "exact":
+        out, each = np.zeros(c.shape[0]), lambda q: np.abs(_signed_area(q))
+    else:
+        out, each = np.zeros(c.shape[0], np.int64), _lattice_points
+    ok = _convex(c)
+    if ok.all():
+        return each(c)
+    out[ok] = each(c[ok])
+    p, sign = _pieces(c[~ok])
+    out[~ok] = (sign * each(p.reshape(-1, 4, 2)).reshape(sign.shape)).sum(axis=1)
+    return out
 
 
 def _general_pairs(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:
@@ -328,9 +354,18 @@ def _general_pairs(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:
     return _divide(inter, union)
 
 
-def _pairs(a: np.ndarray, b: np.ndarray, mode: str, na=None, nb=None) -> np.ndarray:
-    """Element-wise IoU; pairs of convex quads take the fast kernel."""
-    ok = _convex(a) & _convex(b)
+def _pairs(a, b, convex_a, convex_b, mode: str, na=None, nb=None) -> np.ndarray:
+    """Element-wise IoU of quads whose convexity is given (None: checked, only for the pairs
+    that may meet): convex pairs take the fast kernel."""
+    if convex_a is None or convex_b is None:
+        i = np.flatnonzero(_may_meet(a, b, mode))
+        out = np.zeros(a.shape[0])
+        ka = _convex(a[i]) if convex_a is None else convex_a[i]
+        kb = _convex(b[i]) if convex_b is None else convex_b[i]
+        na, nb = (None if v is None else v[i] for v in (na, nb))
+        out[i] = _pairs(a[i], b[i], ka, kb, mode, na, nb)
+        return out
+    ok = convex_a & convex_b
     good = slice(None) if ok.all() else np.flatnonzero(ok)
     if mode == "exact":
         fast = _exact_pairs(a[good], b[good])
@@ -358,7 +393,7 @@ def iou(a, b, mode: str = "exact") -> np.ndarray:
     ca, cb = _corners(a), _corners(b)
     if ca.shape != cb.shape:
         raise ValueError(f"iou needs as many rectangles on both sides ({len(ca)} vs {len(cb)})")
-    return _pairs(ca, cb, mode)
+    return _pairs(ca, cb, _convexity(a, ca), _convexity(b, cb), mode)
 
 
 def iou_matrix(a, b, mode: str = "exact") -> np.ndarray:
@@ -369,12 +404,15 @@ def iou_matrix(a, b, mode: str = "exact") -> np.ndarray:
     out = np.zeros((ca.shape[0], cb.shape[0]))
     if out.size == 0:
         return out
+    # each quad checked once here, not once per pair
+    ka = np.ones(len(ca), bool) if isinstance(a, GraspSet) else _convex(ca)
+    kb = np.ones(len(cb), bool) if isinstance(b, GraspSet) else _convex(cb)
     if mode == "exact":
         pa, ra = _bounding_circles(ca)
         pb, rb = _bounding_circles(cb)
         d2 = ((pa[:, None] - pb[None]) ** 2).sum(axis=-1)
         i, j = np.nonzero(d2 <= (ra[:, None] + rb[None]) ** 2)
-        out[i, j] = _pairs(ca[i], cb[j], mode)
+        out[i, j] = _pairs(ca[i], cb[j], ka[i], kb[j], mode)
     else:
         na, nb = lattice_points(ca), lattice_points(cb)
         lo_a, hi_a = ca.min(axis=1), ca.max(axis=1)
@@ -383,7 +421,7 @@ def iou_matrix(a, b, mode: str = "exact") -> np.ndarray:
             axis=-1
         )
         i, j = np.nonzero(meet)
-        out[i, j] = _pairs(ca[i], cb[j], mode, na[i], nb[j])
+        out[i, j] = _pairs(ca[i], cb[j], ka[i], kb[j], mode, na[i], nb[j])
     return out
 
 
@@ -535,6 +573,7 @@ def score(
     G = GraspSet.concat(pos_sets)
     G, gc = _gt_shapes(G, gt_corners)
     pc = P.rect_corners
+    g_convex = np.ones(len(G), bool) if gt_corners == "rect" else _convex(gc)
 
     # every (prediction, positive ground truth) pair of every image, without a Python loop
     n_pairs = n_used * n_gt
@@ -548,7 +587,7 @@ def score(
     pi = p_start[img] + p_local
     gi = g_start[img] + g_local
 
-    ious = iou(pc[pi], gc[gi], iou_mode) if img.size else np.zeros(0)
+    ious = _pairs(pc[pi], gc[gi], np.ones(pi.size, bool), g_convex[gi], iou_mode)
     adiff = angle_diff(P.theta[pi], G.theta[gi])
     ok = adiff <= angle_threshold + ANGLE_TOL
 
