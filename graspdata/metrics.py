@@ -69,6 +69,11 @@ def _signed_area(c: np.ndarray) -> np.ndarray:
     return 0.5 * (x * np.roll(y, -1, axis=-1) - np.roll(x, -1, axis=-1) * y).sum(axis=-1)
 
 
+def _area(c: np.ndarray) -> np.ndarray:
+    """Shoelace area of convex (or simple) quads, whatever the winding."""
+    return np.abs(_signed_area(c))
+
+
 def polygon_area(corners) -> np.ndarray:
     """Area of each quadrilateral, whatever its winding (a self-crossing one: its two lobes)."""
     return _size(_corners(corners), "exact")
@@ -160,7 +165,7 @@ def _exact_inter(a: np.ndarray, b: np.ndarray, area_a: np.ndarray, area_b: np.nd
 def _exact_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if a.shape[0] == 0:
         return np.zeros(0)
-    area_a, area_b = np.abs(_signed_area(a)), np.abs(_signed_area(b))
+    area_a, area_b = _area(a), _area(b)
     inter = _exact_inter(a, b, area_a, area_b)
     return _divide(inter, area_a + area_b - inter)
 
@@ -324,10 +329,8 @@ def _pieces(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _size(c: np.ndarray, mode: str) -> np.ndarray:
     """Area (exact) or lattice points (raster, int) of each quad's region."""
-    if mode == "exact":
-        out, each = np.zeros(c.shape[0]), lambda q: np.abs(_signed_area(q))
-    else:
-        out, each = np.zeros(c.shape[0], np.int64), _lattice_points
+    each = _area if mode == "exact" else _lattice_points
+    out = np.zeros(c.shape[0], np.float64 if mode == "exact" else np.int64)
     ok = _convex(c)
     if ok.all():
         return each(c)
@@ -346,7 +349,7 @@ def _general_pairs(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:
     k, i, j = np.nonzero(w)
     x, y = pa[k, i], pb[k, j]
     if mode == "exact":
-        part = _exact_inter(x, y, np.abs(_signed_area(x)), np.abs(_signed_area(y)))
+        part = _exact_inter(x, y, _area(x), _area(y))
     else:
         part = _raster_inter(x, y, _lattice_points(x), _lattice_points(y))
     inter = np.bincount(k, weights=w[k, i, j] * part, minlength=n)
