@@ -363,9 +363,9 @@ def test_help_documents_every_option():
     ):
         assert opt in r.output
     # the ground truth's default shape depends on the mode, and the help says which
-    flat = " ".join(r.output.split())
-    assert "kept (the corners as read; default with --iou-mode exact)" in flat
-    assert "as GG-CNN's Cornell loader does; default with --iou-mode raster" in flat
+    flat = "".join(r.output.split())  # click wraps lines, at hyphens too
+    assert "kept(thecornersasread;defaultwith--iou-modeexact)" in flat
+    assert "asGG-CNN'sCornellloaderdoes;defaultwith--iou-moderaster" in flat
 
 
 # -- the community's evaluation, written from its definition ------------------------------------
