@@ -419,38 +419,32 @@ def _duplicates(keys: np.ndarray) -> np.ndarray:
 def _near_duplicates(g: GraspSet, start: np.ndarray, keys: np.ndarray) -> np.ndarray:
     """(P, 2) global indices i < j of grasps of one sample and label whose kept corners match
     one to one (any start corner, either winding) within NEAR_PX, and that are not exact
-    duplicates. Candidates come from 1-px cells of the centres (which then lie within NEAR_PX
-    of each other): each grasp meets those of its own and the 8 neighbouring cells, found by
-    sorting and searchsorted instead of all pairs."""
+    duplicates. Their centres lie within NEAR_PX too: candidates are the grasps of one
+    NEAR_PX cell and of the next cells (right, and the three below), found in the sorted cell
+    keys with searchsorted instead of trying all pairs."""
     c = g.corners
-    ok = np.isfinite(c).all(axis=(1, 2))
-    idx = np.flatnonzero(ok)
+    idx = np.flatnonzero(np.isfinite(c).all(axis=(1, 2)))
     if idx.size < 2:
         return np.zeros((0, 2), np.int64)
-    sample_idx = np.repeat(np.arange(len(start) - 1), np.diff(start))[idx]
-    group = sample_idx * 2 + g.label[idx].astype(np.int64)
+    group = np.repeat(np.arange(len(start) - 1), np.diff(start))[idx] * 2 + g.label[idx]
     cell = np.floor(c[idx].mean(axis=1) / NEAR_PX).astype(np.int64)
-    cell -= cell.min(axis=0) - 1  # ≥ 1, so the neighbours of the first cells are ≥ 0
+    cell -= cell.min(axis=0) - 1  # ≥ 1: a neighbour never wraps into another row or group
     nx, ny = cell[:, 0].max() + 2, cell[:, 1].max() + 2
-    key = (group * ny + cell[:, 1]) * nx + cell[:, 0]
-    order = np.argsort(key, kind="stable")
-    sk = key[order]
-    firsts, seconds = [], []
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            target = key + dy * nx + dx
-            lo = np.searchsorted(sk, target, "left")
-            hi = np.searchsorted(sk, target, "right")
-            cnt = hi - lo
-            a = np.repeat(np.arange(idx.size), cnt)
-            b = order[np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(cnt.sum())]
-            firsts.append(a)
-            seconds.append(b)
-    a, b = np.concatenate(firsts), np.concatenate(seconds)
-    keep = a < b  # each pair once (it was found from both sides)
-    a, b = idx[a[keep]], idx[b[keep]]
-    gap = np.linalg.norm(c[a][:, None, :, :] - c[b][:, _MATCHINGS, :], axis=-1).max(axis=-1)
-    near = (gap.min(axis=1) <= NEAR_PX) & ~(keys[a] == keys[b]).all(axis=1)
+    order = np.argsort((group * ny + cell[:, 1]) * nx + cell[:, 0], kind="stable")
+    sk = ((group * ny + cell[:, 1]) * nx + cell[:, 0])[order]
+    a_parts, b_parts = [], []
+    for off in (0, 1, nx - 1, nx, nx + 1):  # same cell; right; below left, below, below right
+        lo = np.searchsorted(sk, sk + off, "left")
+        hi = np.searchsorted(sk, sk + off, "right")
+        if off == 0:
+            lo = np.arange(sk.size) + 1  # within a cell: each pair once, i before j
+        cnt = np.maximum(hi - lo, 0)
+        a_parts.append(np.repeat(np.arange(sk.size), cnt))
+        b_parts.append(np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(cnt.sum()))
+    a, b = idx[order[np.concatenate(a_parts)]], idx[order[np.concatenate(b_parts)]]
+    a, b = np.minimum(a, b), np.maximum(a, b)
+    gap = np.linalg.norm(c[a][:, None] - c[b][:, _MATCHINGS], axis=-1).max(axis=-1).min(axis=1)
+    near = (gap <= NEAR_PX) & ~(keys[a] == keys[b]).all(axis=1)
     pairs = np.stack([a[near], b[near]], axis=1)
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 

@@ -330,3 +330,32 @@ def test_near_duplicates_on_the_real_release(corpus, tmp_path):
     assert [(p["line"], p["message"].split(":")[0]) for p in near] == [
         (4 * n + 1, f"grasp {n} repeats grasp 0 (line 1)")
     ]
+
+
+def test_near_duplicate_search_finds_every_pair():
+    # Quads with jittered copies (up to 0.75 px in x and y, corners rolled or reversed), in 4
+    # samples × 2 labels, against trying every pair of a sample and label one by one.
+    from graspdata.qa import _duplicate_keys, _near_duplicates
+
+    rng = np.random.default_rng(5)
+    base = rng.uniform(0, 40, (60, 1, 2)) + np.array([[0, 0], [8, 0], [8, 4], [0, 4]])
+    copies = base[rng.integers(0, 60, 240)] + rng.uniform(-0.75, 0.75, (240, 4, 2))
+    orders = [[0, 1, 2, 3], [1, 2, 3, 0], [2, 3, 0, 1], [0, 3, 2, 1], [3, 2, 1, 0]]
+    copies = np.stack([q[orders[k]] for q, k in zip(copies, rng.integers(0, 5, 240), strict=True)])
+    c = np.concatenate([base, copies])
+    sample = np.sort(rng.integers(0, 4, len(c)))
+    label = rng.random(len(c)) < 0.7
+    g = GraspSet.from_corners(c, label=label)
+    start = np.searchsorted(sample, np.arange(5))
+    found = _near_duplicates(g, start, _duplicate_keys(g, start)).tolist()
+    expected = []
+    for i in range(len(c)):
+        for j in range(i + 1, len(c)):
+            if sample[i] != sample[j] or label[i] != label[j]:
+                continue
+            rolls = [np.roll(np.arange(4), -k) for k in range(4)]
+            gaps = [np.linalg.norm(c[i] - c[j][o], axis=1).max() for o in rolls]
+            gaps += [np.linalg.norm(c[i] - c[j][o[::-1]], axis=1).max() for o in rolls]
+            if min(gaps) <= 1.0:
+                expected.append([i, j])
+    assert 20 < len(expected) < 400 and found == expected
