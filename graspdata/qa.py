@@ -427,11 +427,13 @@ def _near_duplicates(g: GraspSet, start: np.ndarray, keys: np.ndarray) -> np.nda
     if idx.size < 2:
         return np.zeros((0, 2), np.int64)
     group = np.repeat(np.arange(len(start) - 1), np.diff(start))[idx] * 2 + g.label[idx]
-    cell = np.floor(c[idx].mean(axis=1) / NEAR_PX).astype(np.int64)
+    ctr = c.mean(axis=1)
+    cell = np.floor(ctr[idx] / NEAR_PX).astype(np.int64)
     cell -= cell.min(axis=0) - 1  # ≥ 1: a neighbour never wraps into another row or group
     nx, ny = cell[:, 0].max() + 2, cell[:, 1].max() + 2
-    order = np.argsort((group * ny + cell[:, 1]) * nx + cell[:, 0], kind="stable")
-    sk = ((group * ny + cell[:, 1]) * nx + cell[:, 0])[order]
+    key = (group * ny + cell[:, 1]) * nx + cell[:, 0]
+    order = np.argsort(key)
+    sk = key[order]
     a_parts, b_parts = [], []
     for off in (0, 1, nx - 1, nx, nx + 1):  # same cell; right; below left, below, below right
         lo = np.searchsorted(sk, sk + off, "left")
@@ -443,8 +445,10 @@ def _near_duplicates(g: GraspSet, start: np.ndarray, keys: np.ndarray) -> np.nda
         b_parts.append(np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(cnt.sum()))
     a, b = idx[order[np.concatenate(a_parts)]], idx[order[np.concatenate(b_parts)]]
     a, b = np.minimum(a, b), np.maximum(a, b)
-    gap = np.linalg.norm(c[a][:, None] - c[b][:, _MATCHINGS], axis=-1).max(axis=-1).min(axis=1)
-    near = (gap <= NEAR_PX) & ~(keys[a] == keys[b]).all(axis=1)
+    close = ((ctr[a] - ctr[b]) ** 2).sum(axis=1) <= NEAR_PX**2
+    a, b = a[close], b[close]
+    gap2 = ((c[a][:, None] - c[b][:, _MATCHINGS]) ** 2).sum(axis=-1).max(axis=-1).min(axis=1)
+    near = (gap2 <= NEAR_PX**2) & ~(keys[a] == keys[b]).all(axis=1)
     pairs = np.stack([a[near], b[near]], axis=1)
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
