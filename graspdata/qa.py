@@ -343,9 +343,9 @@ def validate(
                     sample=s.id,
                 )
             )
-        pairs = near[slice(*np.searchsorted(near[:, 0], [lo, hi]))] - lo
+        pairs = near[slice(*np.searchsorted(near[:, 0], [lo, hi]))] if len(near) else near
         if pairs.size:
-            problems += _near_problems(s, pairs, g.corners[sl])
+            problems += _near_problems(s, pairs - lo, g.corners[sl])
         if swapped[k] is not None:
             problems.append(Problem(WARNING, "wh-swapped", f, swapped[k], sample=s.id))
         ang = _angle_units(s, angle_unit, ds.format)
