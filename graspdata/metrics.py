@@ -272,22 +272,10 @@ def _convex(c: np.ndarray) -> np.ndarray:
     )
 
 
-def _convexity(a, c: np.ndarray) -> np.ndarray | None:
-    """All True for a GraspSet (whose rectangles are used), else None: to be checked."""
-    return np.ones(c.shape[0], bool) if isinstance(a, GraspSet) else None
-
-
-def _may_meet(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:
-    """(n,) False where the pair surely has IoU 0: bounding circles (exact) or lattice boxes
-    (raster) apart."""
-    if mode == "exact":
-        ca, ra = _bounding_circles(a)
-        cb, rb = _bounding_circles(b)
-        return ((ca - cb) ** 2).sum(axis=1) <= (ra + rb) ** 2
-    ba, bb = _boxes(a), _boxes(b)
-    return (np.maximum(ba[0], bb[0]) <= np.minimum(ba[1], bb[1])) & (
-        np.maximum(ba[2], bb[2]) <= np.minimum(ba[3], bb[3])
-    )
+def _convexity(a, c: np.ndarray) -> np.ndarray:
+    """``_convex`` of ``a``'s corners ``c``; all True, unchecked, for a GraspSet (whose
+    rectangles are used)."""
+    return np.ones(c.shape[0], bool) if isinstance(a, GraspSet) else _convex(c)
 
 
 def _pieces(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -358,16 +346,7 @@ def _general_pairs(a: np.ndarray, b: np.ndarray, mode: str) -> np.ndarray:
 
 
 def _pairs(a, b, convex_a, convex_b, mode: str, na=None, nb=None) -> np.ndarray:
-    """Element-wise IoU of quads whose convexity is given (None: checked, only for the pairs
-    that may meet): convex pairs take the fast kernel."""
-    if convex_a is None or convex_b is None:
-        i = np.flatnonzero(_may_meet(a, b, mode))
-        out = np.zeros(a.shape[0])
-        ka = _convex(a[i]) if convex_a is None else convex_a[i]
-        kb = _convex(b[i]) if convex_b is None else convex_b[i]
-        na, nb = (None if v is None else v[i] for v in (na, nb))
-        out[i] = _pairs(a[i], b[i], ka, kb, mode, na, nb)
-        return out
+    """Element-wise IoU of quads whose convexity is given: convex pairs take the fast kernel."""
     ok = convex_a & convex_b
     good = slice(None) if ok.all() else np.flatnonzero(ok)
     if mode == "exact":
@@ -408,8 +387,7 @@ def iou_matrix(a, b, mode: str = "exact") -> np.ndarray:
     if out.size == 0:
         return out
     # each quad checked once here, not once per pair
-    ka = np.ones(len(ca), bool) if isinstance(a, GraspSet) else _convex(ca)
-    kb = np.ones(len(cb), bool) if isinstance(b, GraspSet) else _convex(cb)
+    ka, kb = _convexity(a, ca), _convexity(b, cb)
     if mode == "exact":
         pa, ra = _bounding_circles(ca)
         pb, rb = _bounding_circles(cb)
