@@ -16,6 +16,12 @@ from .schema import GraspSet
 ERROR, WARNING, INFO = "error", "warning", "info"
 XML_FORMATS = ("labelimg2", "rolabelimg")
 TWO_PI = 2 * np.pi
+NEAR_PX = 1.0  # near-duplicate: every corner at most this far from the other grasp's
+# corner correspondences of one quad to another: 4 starting corners × 2 windings
+_MATCHINGS = np.array(
+    [[0, 1, 2, 3], [1, 2, 3, 0], [2, 3, 0, 1], [3, 0, 1, 2]]
+    + [[0, 3, 2, 1], [3, 2, 1, 0], [2, 1, 0, 3], [1, 0, 3, 2]]
+)
 
 
 # -- geometry -------------------------------------------------------------------------------
@@ -184,6 +190,7 @@ CODES = {
     "degenerate": "zero-area or degenerate grasp (w or h below 1 px, or quad area below 1 px²)",
     "not-rectangle": "a kept quad is further than --tolerance px from a rectangle",
     "duplicate": "the same grasp (same label) appears more than once in a sample",
+    "near-duplicate": "every corner within NEAR_PX of another grasp's (same label and sample)",
     "wh-swapped": "w/h order against the dataset's majority (a convention mix-up?)",
     "no-grasps": "information: a sample without grasps (an image with nothing labelled)",
     "empty-file": "information: an empty annotation file, read as a sample with none of its grasps",
@@ -274,7 +281,9 @@ def validate(
         area = quad_area(g.corners)
         finite = np.isfinite(g.corners).all(axis=(1, 2))
         degenerate = ~finite | (g.w < 1) | (g.h < 1) | ~(area >= 1)
-        dup = _duplicates(g, start)
+        keys = _duplicate_keys(g, start)
+        dup = _duplicates(keys)
+        near = _near_duplicates(g, start, keys)
         swapped = _wh_swapped(g, start, len(ds.samples))
     for k, s in enumerate(ds.samples):
         f = _file_of(s)
@@ -342,6 +351,9 @@ def validate(
                     sample=s.id,
                 )
             )
+        pairs = near[slice(*np.searchsorted(near[:, 0], [lo, hi]))] if len(near) else near
+        if pairs.size:
+            problems += _near_problems(s, pairs - lo, g.corners[sl])
         if swapped[k] is not None:
             problems.append(Problem(WARNING, "wh-swapped", f, swapped[k], sample=s.id))
         ang = _angle_units(s, angle_unit, ds.format)
@@ -391,10 +403,9 @@ def _image_checks(s: Sample, f: str, decode: bool, problems: list[Problem]):
     return got
 
 
-def _duplicates(g: GraspSet, start: np.ndarray) -> np.ndarray:
-    """(N,) True for a grasp equal (to 0.01 px, 1e-4 rad; same label) to an earlier one of
-    its sample."""
-    n = len(g)
+def _duplicate_keys(g: GraspSet, start: np.ndarray) -> np.ndarray:
+    """(N, 7) rows equal for grasps that are the same (sample, label; centre, w, h to 0.01 px,
+    θ to 1e-4 rad)."""
     sample_idx = np.repeat(np.arange(len(start) - 1), np.diff(start))
     th = np.round(g.theta, 4)
     th = np.where(th >= np.round(np.pi, 4), 0.0, th)
@@ -402,11 +413,98 @@ def _duplicates(g: GraspSet, start: np.ndarray) -> np.ndarray:
         [sample_idx, g.label.astype(np.int64), *(np.round(a, 2) for a in (g.x, g.y, g.w, g.h)), th],
         axis=1,
     )
-    keys = np.nan_to_num(keys, nan=-1e18)
+    return np.nan_to_num(keys, nan=-1e18)
+
+
+def _duplicates(keys: np.ndarray) -> np.ndarray:
+    """(N,) True for a grasp whose key equals an earlier one's."""
     _, first = np.unique(keys, axis=0, return_index=True)
-    dup = np.ones(n, bool)
+    dup = np.ones(len(keys), bool)
     dup[first] = False
     return dup
+
+
+def _near_duplicates(g: GraspSet, start: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """(P, 2) global indices i < j of grasps of one sample and label whose kept corners match
+    one to one (any start corner, either winding) within NEAR_PX, and that are not exact
+    duplicates. Their centres lie within NEAR_PX too: candidates are the grasps of one
+    NEAR_PX cell and of the next cells (right, and the three below), found in the sorted cell
+    keys with searchsorted instead of trying all pairs."""
+    c = g.corners
+    idx = np.flatnonzero(np.isfinite(c).all(axis=(1, 2)))
+    if idx.size < 2:
+        return np.zeros((0, 2), np.int64)
+    group = np.repeat(np.arange(len(start) - 1), np.diff(start))[idx] * 2 + g.label[idx]
+    ctr = c.mean(axis=1)
+    cell = np.floor(ctr[idx] / NEAR_PX).astype(np.int64)
+    cell -= cell.min(axis=0) - 1  # ≥ 1: a neighbour never wraps into another row or group
+    nx, ny = cell[:, 0].max() + 2, cell[:, 1].max() + 2
+    key = (group * ny + cell[:, 1]) * nx + cell[:, 0]
+    order = np.argsort(key)
+    sk = key[order]
+    a_parts, b_parts = [], []
+    for off in (0, 1, nx - 1, nx, nx + 1):  # same cell; right; below left, below, below right
+        lo = np.searchsorted(sk, sk + off, "left")
+        hi = np.searchsorted(sk, sk + off, "right")
+        if off == 0:
+            lo = np.arange(sk.size) + 1  # within a cell: each pair once, i before j
+        cnt = np.maximum(hi - lo, 0)
+        a_parts.append(np.repeat(np.arange(sk.size), cnt))
+        b_parts.append(np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(cnt.sum()))
+    a, b = idx[order[np.concatenate(a_parts)]], idx[order[np.concatenate(b_parts)]]
+    a, b = np.minimum(a, b), np.maximum(a, b)
+    close = ((ctr[a] - ctr[b]) ** 2).sum(axis=1) <= NEAR_PX**2
+    a, b = a[close], b[close]
+    gap2 = ((c[a][:, None] - c[b][:, _MATCHINGS]) ** 2).sum(axis=-1).max(axis=-1).min(axis=1)
+    near = (gap2 <= NEAR_PX**2) & ~(keys[a] == keys[b]).all(axis=1)
+    pairs = np.stack([a[near], b[near]], axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def _grasp_places(s: Sample) -> list[tuple[str, int | None]]:
+    """(file, 1-based line) of each grasp of ``s``: the line of its first corner in a Cornell
+    cpos / cneg file; elsewhere the annotation file without a line."""
+    from .converters.base import read_text
+    from .converters.cornell import parse_rectangles, read_corners
+
+    n = len(s.grasps)
+    files = [s.meta.get("positives"), s.meta.get("negatives")]
+    if s.meta.get("layout") not in ("cornell", "ivalab", "ocid"):
+        return [(_file_of(s), None)] * n
+    out = []
+    for f, label in zip(files, (True, False), strict=True):
+        if f is None:
+            continue
+        _, firsts, _ = parse_rectangles(read_text(Path(f)), f)
+        _, skips = read_corners(Path(f), s.meta.get("edge", "first"))
+        left_out = {sk.line for sk in skips}  # degenerate rectangles are among the well-formed
+        lines = [int(ln) for ln in firsts if int(ln) not in left_out]
+        if len(lines) != int((s.grasps.label == label).sum()):
+            return [(_file_of(s), None)] * n
+        out += [(str(f), ln) for ln in lines]
+    return out if len(out) == n else [(_file_of(s), None)] * n
+
+
+def _near_problems(s: Sample, pairs: np.ndarray, corners: np.ndarray) -> list[Problem]:
+    """One warning per near-duplicate pair (indices within the sample), naming both places."""
+    places = _grasp_places(s)
+    out = []
+    for i, j in pairs.tolist():
+        gap = np.linalg.norm(corners[i][None] - corners[j][_MATCHINGS], axis=-1).max(axis=-1)
+        (_, li), (f, lj) = places[i], places[j]  # one label: one file
+        at = "" if li is None else f" (line {li})"
+        out.append(
+            Problem(
+                WARNING,
+                "near-duplicate",
+                f,
+                f"grasp {j} repeats grasp {i}{at}: every corner within {gap.min():.2f} px of "
+                "its (corner order or winding may differ)",
+                lj,
+                sample=s.id,
+            )
+        )
+    return out
 
 
 def _wh_swapped(g: GraspSet, start: np.ndarray, n_samples: int) -> list[str | None]:
