@@ -271,7 +271,8 @@ def validate(
     """Every problem in ``ds`` (already read), in sample order. ``tolerance``: px a kept quad
     may deviate from a rectangle; ``decode``: decode every image (else headers only)."""
     problems: list[Problem] = [
-        Problem(ERROR, "skipped-record", sk.file, sk.reason + _lost(sk), sk.line) for sk in ds.skips
+        Problem(WARNING, "skipped-record", sk.file, sk.reason + _lost(sk), sk.line)
+        for sk in ds.skips
     ]
     g = ds.grasps()
     n = len(g)
@@ -464,8 +465,7 @@ def _near_duplicates(g: GraspSet, start: np.ndarray, keys: np.ndarray) -> np.nda
 def _grasp_places(s: Sample) -> list[tuple[str, int | None]]:
     """(file, 1-based line) of each grasp of ``s``: the line of its first corner in a Cornell
     cpos / cneg file; elsewhere the annotation file without a line."""
-    from .converters.base import read_text
-    from .converters.cornell import parse_rectangles, read_corners
+    from .converters.cornell import read_corners
 
     n = len(s.grasps)
     files = [s.meta.get("positives"), s.meta.get("negatives")]
@@ -475,10 +475,7 @@ def _grasp_places(s: Sample) -> list[tuple[str, int | None]]:
     for f, label in zip(files, (True, False), strict=True):
         if f is None:
             continue
-        _, firsts, _ = parse_rectangles(read_text(Path(f)), f)
-        _, skips = read_corners(Path(f), s.meta.get("edge", "first"))
-        left_out = {sk.line for sk in skips}  # degenerate rectangles are among the well-formed
-        lines = [int(ln) for ln in firsts if int(ln) not in left_out]
+        lines = read_corners(Path(f), s.meta.get("edge", "first")).firsts.tolist()
         if len(lines) != int((s.grasps.label == label).sum()):
             return [(_file_of(s), None)] * n
         out += [(str(f), ln) for ln in lines]

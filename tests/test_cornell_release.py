@@ -73,12 +73,15 @@ def test_validate_reports_the_empty_file_as_information(release):
     doc = json.loads(out)
     info = [p for p in doc["problems"] if p["level"] == "info"]
     assert [(Path(p["file"]).name, p["code"]) for p in info] == [(EMPTY, "empty-file")]
-    errors = [p for p in doc["problems"] if p["level"] == "error"]
-    # The one error is the NaN rectangle the release really holds; nothing about the empty file.
-    assert [(Path(p["file"]).name, p["line"], p["code"]) for p in errors] == [
-        (NAN_FILE, NAN_LINE, "skipped-record")
+    # No error: the NaN rectangle the release really holds is a warning (left out, reported),
+    # and nothing but information is said of the empty file.
+    assert code == 0 and doc["errors"] == 0
+    skipped = [p for p in doc["problems"] if p["code"] == "skipped-record"]
+    assert [(Path(p["file"]).name, p["line"], p["level"]) for p in skipped] == [
+        (NAN_FILE, NAN_LINE, "warning")
     ]
-    assert code == 1 and doc["errors"] == 1
+    code, _ = cli("validate", release, "--fail-on", "warning")
+    assert code == 1
 
 
 def test_original_style_reproduces_every_file(release, tmp_path):
