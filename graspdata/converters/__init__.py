@@ -48,27 +48,34 @@ def get(name: str) -> ModuleType:
 def detect(path: Path, sniff_limit: int = 5) -> str:
     """The one format whose files are under ``path``; UsageError naming the candidates when
     there are several or none. Files are sniffed (a few per format), not just named."""
-    path = Path(path)
+    return _detect(Path(path), sniff_limit)[0]
+
+
+def _detect(path: Path, sniff_limit: int = 5) -> tuple[str, list[Path]]:
+    """:func:`detect`, with the format's files (each ``find`` walks the tree once)."""
     if not path.exists():
         raise UsageError(f"{path}: no such file or folder")
-    found: dict[str, int] = {}
+    listed: dict = {}  # find function → its files (the XML formats share one)
+    found: dict[str, list[Path]] = {}
     for name in FORMATS:
         mod = get(name)
-        files = mod.find(path)
+        if mod.find not in listed:
+            listed[mod.find] = mod.find(path)
+        files = listed[mod.find]
         if files and any(mod.sniff(f) for f in files[:sniff_limit]):
-            found[name] = len(files)
+            found[name] = files
     if {"labelimg2", "rolabelimg"} <= set(found):
         # Same files seen by both XML readers: the first 50 files whose objects show a dialect
         # decide (files without objects do not; with none deciding, LabelImg2).
         xml = get("labelimg2")
-        shown = (d for d in map(xml.dialect_of, xml.find(path)) if d is not None)
+        shown = (d for d in map(xml.dialect_of, found["labelimg2"]) if d is not None)
         dialects = Counter(islice(shown, 50))
         found.pop("rolabelimg" if dialects["labelimg2"] >= dialects["rolabelimg"] else "labelimg2")
     if len(found) == 1:
-        return next(iter(found))
+        return next(iter(found.items()))
     if not found:
         raise UsageError(f"{path}: no annotation files of a known format ({', '.join(FORMATS)})")
-    cands = ", ".join(f"{k} ({v} files)" for k, v in found.items())
+    cands = ", ".join(f"{k} ({len(v)} files)" for k, v in found.items())
     raise UsageError(f"{path}: ambiguous, several formats found: {cands}; choose one with --from")
 
 
@@ -90,10 +97,11 @@ def read(
     looks like.
     """
     path = Path(path)
-    fmt = fmt or detect(path)
-    mod = get(fmt)
+    if fmt is None:
+        fmt, files = _detect(path)
+    else:
+        files = get(fmt).find(path)
     opts = opts or ReadOptions()
-    files = mod.find(path)
     if not files:
         raise UsageError(f"{path}: no {fmt} annotation files; {_looks_like(path)}")
     root = path if path.is_dir() else path.parent

@@ -16,8 +16,10 @@ A format module (``cornell``, ``labelimg2``, ...) defines:
 from __future__ import annotations
 
 import codecs
+import fnmatch
 import io
 import os
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -71,76 +73,83 @@ class WriteReport:
     notes: list[str] = field(default_factory=list)
 
 
-def is_backup(path: Path) -> bool:
+def is_backup(path: Path | str) -> bool:
     """Editor backups and temporary files are never annotation files."""
-    n = path.name
+    n = os.path.basename(path)
     return n.endswith("~") or n.startswith(".#") or n.startswith("._") or n.endswith(".swp")
 
 
+# A line break, another control character, or bytes that are not UTF-8 (decoded as
+# surrogates): no output could carry such a name faithfully.
+_ODD_NAME = re.compile("[\x00-\x1f\udc80-\udcff]")
+
+
 def _odd_name(name: str) -> bool:
-    """A name with a line break, another control character, or bytes that are not UTF-8
-    (decoded as surrogates): no output could carry it faithfully."""
-    return any(ord(c) < 0x20 or 0xDC80 <= ord(c) <= 0xDCFF for c in name)
+    """Whether ``name`` holds a character of :data:`_ODD_NAME`."""
+    return _ODD_NAME.search(name) is not None
 
 
 def walk(root: Path, pattern: str = "*") -> tuple[list[Path], list[Skip]]:
-    """Files under ``root`` matching ``pattern`` (glob), recursively, sorted, through symbolic
-    links to folders; and a Skip (0 grasps) for every file or folder the walk left out:
-    hidden ones, editor backups, odd names (see :func:`_odd_name`), dangling links, folders
-    it cannot list, links back to a folder already walked (loops). ``root`` may be one file:
-    it is returned when it matches, whatever its name (the user named it)."""
+    """Files under ``root`` whose name matches ``pattern`` (a glob on the name), recursively,
+    sorted, through symbolic links to folders; and a Skip (0 grasps) for every file or folder
+    the walk left out: hidden ones, editor backups, odd names (see :func:`_odd_name`),
+    dangling links, unreadable files, folders it cannot list, links back to a folder already
+    walked (loops). ``root`` may be one file: it is returned when it matches, whatever its
+    name (the user named it)."""
     root = Path(root)
     if not root.is_dir():
         return ([root] if root.is_file() and root.match(pattern) else []), []
-    files: list[Path] = []
+    match = re.compile(fnmatch.translate(pattern)).match
+    files: list[str] = []
     left: list[Skip] = []
     seen: set[tuple[int, int]] = set()
-    stack = [root]
+    stack = [str(root)]
     while stack:
         folder = stack.pop()
         try:
-            st = folder.stat()
+            st = os.stat(folder)
             if (st.st_dev, st.st_ino) in seen:
                 why = "folder already walked (a symbolic link loop)"
-                left.append(Skip(str(folder), why, None, 0))
+                left.append(Skip(folder, why, None, 0))
                 continue
             seen.add((st.st_dev, st.st_ino))
             entries = list(os.scandir(folder))
         except OSError as e:
-            left.append(Skip(str(folder), f"folder not read ({e.strerror})", None, 0))
+            left.append(Skip(folder, f"folder not read ({e.strerror})", None, 0))
             continue
         for entry in entries:
-            p = Path(entry.path)
+            name, path = entry.name, entry.path
             try:
                 is_dir = entry.is_dir()
                 is_file = not is_dir and entry.is_file()
             except OSError as e:
-                left.append(Skip(str(p), f"not read ({e.strerror})", None, 0))
+                left.append(Skip(path, f"not read ({e.strerror})", None, 0))
                 continue
-            kind = "folder" if is_dir else "file"
             if not (is_dir or is_file):
                 if entry.is_symlink():
-                    left.append(Skip(str(p), "dangling symbolic link", None, 0))
+                    left.append(Skip(path, "dangling symbolic link", None, 0))
                 continue  # sockets, fifos, devices: never data
-            if entry.name.startswith("."):
+            kind = "folder" if is_dir else "file"
+            if name.startswith("."):
                 why = f"hidden {kind}"
-            elif _odd_name(entry.name):
+            elif _ODD_NAME.search(name):
                 why = f"{kind} name has a line break, control character or non-UTF-8 bytes"
-            elif is_file and is_backup(p):
-                why = "editor backup or temporary file"
-            elif is_file and not os.access(p, os.R_OK):
-                why = "file not readable (permission denied)"
             elif is_dir:
-                stack.append(p)
+                stack.append(path)
                 continue
-            elif p.match(pattern):
-                files.append(p)
+            elif not match(name):
                 continue
+            elif is_backup(name):
+                why = "editor backup or temporary file"
+            elif not os.access(path, os.R_OK):
+                why = "file not readable (permission denied)"
             else:
+                files.append(path)
                 continue
-            if kind == "folder" or p.match(pattern):
-                left.append(Skip(str(p), f"{why}: left out", None, 0))
-    return sorted(files), sorted(left, key=lambda k: k.file)
+            if is_dir or match(name):
+                left.append(Skip(path, f"{why}: left out", None, 0))
+    files.sort(key=lambda f: f.split(os.sep))  # the order of Path objects: by parts
+    return [Path(f) for f in files], sorted(left, key=lambda k: k.file)
 
 
 def walk_files(root: Path, pattern: str) -> list[Path]:
