@@ -179,12 +179,13 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
     flag(~marker & ~have_params & ~have_corners, "missing, NaN or infinite geometry")
     # Corners where complete, else the five parameters; the file's parameters kept where
     # they agree with the corners.
-    from_p = GraspSet.from_params(*p.T)
-    cx, cy, cw, ch, ct = params_from_corners(np.where(have_corners[:, None, None], cor, 0.0))
-    both = have_corners & have_params
-    scale = np.maximum(1.0, np.abs(p[:, :4]))
-    dev = np.abs(np.stack([cx, cy, cw, ch], axis=1) - p[:, :4]) / scale
-    dth = np.abs(wrap_pi(ct - p[:, 4] + np.pi / 2) - np.pi / 2)
+    with np.errstate(invalid="ignore", over="ignore"):  # rows left out above hold NaN / inf
+        from_p = GraspSet.from_params(*p.T)
+        cx, cy, cw, ch, ct = params_from_corners(np.where(have_corners[:, None, None], cor, 0.0))
+        both = have_corners & have_params
+        scale = np.maximum(1.0, np.abs(p[:, :4]))
+        dev = np.abs(np.stack([cx, cy, cw, ch], axis=1) - p[:, :4]) / scale
+        dth = np.abs(wrap_pi(ct - p[:, 4] + np.pi / 2) - np.pi / 2)
     flag(
         both & ((dev > AGREE_TOL).any(axis=1) | (dth > AGREE_TOL)),
         "corners disagree with x, y, w, h, theta",
