@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,9 +31,6 @@ class Sample:
     size: tuple[int, int] | None = None
     meta: dict = field(default_factory=dict)
 
-    def with_grasps(self, grasps: GraspSet) -> Sample:
-        return replace(self, grasps=grasps)
-
 
 @dataclass(eq=False)
 class Dataset:
@@ -60,9 +57,6 @@ class Dataset:
     @property
     def n_skipped(self) -> int:
         return sum(s.count for s in self.skips)
-
-    def by_id(self) -> dict[str, Sample]:
-        return {s.id: s for s in self.samples}
 
     def grasps(self) -> GraspSet:
         """All grasps in one set, ``sample`` column filled with each grasp's sample id."""

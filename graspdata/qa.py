@@ -11,6 +11,7 @@ import numpy as np
 
 from .dataset import Dataset, Sample
 from .errors import DataError, Skip
+from .geometry import rect_deviation, shoelace_area
 from .schema import GraspSet
 
 ERROR, WARNING, INFO = "error", "warning", "info"
@@ -22,35 +23,6 @@ _MATCHINGS = np.array(
     [[0, 1, 2, 3], [1, 2, 3, 0], [2, 3, 0, 1], [3, 0, 1, 2]]
     + [[0, 3, 2, 1], [3, 2, 1, 0], [2, 1, 0, 3], [1, 0, 3, 2]]
 )
-
-
-# -- geometry -------------------------------------------------------------------------------
-
-
-def non_rectangularity(g: GraspSet) -> np.ndarray:
-    """(N,) px: how far each kept quad is from the rectangle its parameters describe — the
-    largest corner distance to the rectangle with the kept centre, w, h and p0→p1 direction,
-    for the nearer of the two windings (a clockwise or counter-clockwise rectangle is 0)."""
-    c = g.corners
-    if len(g) == 0:
-        return np.zeros(0)
-    phi = g.direction
-    u = np.stack([np.cos(phi), np.sin(phi)], axis=-1) * (g.w / 2)[:, None]
-    v = np.stack([-np.sin(phi), np.cos(phi)], axis=-1) * (g.h / 2)[:, None]
-    ctr = c.mean(axis=1)
-    su = np.array([-1.0, 1.0, 1.0, -1.0])[None, :, None]
-    sv = np.array([-1.0, -1.0, 1.0, 1.0])[None, :, None]
-    devs = []
-    for flip in (1.0, -1.0):
-        rect = ctr[:, None, :] + su * u[:, None, :] + flip * sv * v[:, None, :]
-        devs.append(np.linalg.norm(c - rect, axis=2).max(axis=1))
-    return np.minimum(*devs)
-
-
-def quad_area(corners: np.ndarray) -> np.ndarray:
-    """(N,) absolute shoelace area of each kept quad."""
-    x, y = corners[..., 0], corners[..., 1]
-    return 0.5 * np.abs((x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y).sum(axis=1))
 
 
 # -- stats ------------------------------------------------------------------------------------
@@ -89,7 +61,7 @@ def stats(ds: Dataset) -> dict:
     """Counts, grasps per sample, w / h / θ distributions, non-rectangularity, skips."""
     g = ds.grasps()
     per = np.array([len(s.grasps) for s in ds.samples], np.int64)
-    dev = non_rectangularity(g)
+    dev = rect_deviation(g.corners)
     sizes = Counter(f"{s.size[0]}x{s.size[1]}" for s in ds.samples if s.size)
     names = Counter(str(n) for n in g.name if n)
     reasons = Counter(sk.reason for sk in ds.skips)
@@ -278,8 +250,8 @@ def validate(
     n = len(g)
     if n:
         start = np.cumsum([0] + [len(s.grasps) for s in ds.samples])
-        dev = non_rectangularity(g)
-        area = quad_area(g.corners)
+        dev = rect_deviation(g.corners)
+        area = shoelace_area(g.corners)
         finite = np.isfinite(g.corners).all(axis=(1, 2))
         degenerate = ~finite | (g.w < 1) | (g.h < 1) | ~(area >= 1)
         keys = _duplicate_keys(g, start)

@@ -12,38 +12,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .geometry import corners_from_params, params_from_corners, wrap_pi
+
+# (the three live in geometry; importing them from here works too)
+
 POSITIVE = True
 NEGATIVE = False
-
-
-def wrap_pi(theta: np.ndarray | float) -> np.ndarray:
-    """Fold angles into [0, π): θ and θ + π are the same grasp."""
-    t = np.mod(np.asarray(theta, dtype=np.float64), np.pi)
-    # np.mod can return π itself for tiny negative inputs; fold that back to 0.
-    return np.where(t >= np.pi, 0.0, t)
-
-
-def corners_from_params(
-    x: np.ndarray, y: np.ndarray, w: np.ndarray, h: np.ndarray, theta: np.ndarray
-) -> np.ndarray:
-    """(N,) parameter arrays → (N, 4, 2) corners p0..p3 (docs/conventions.md §1)."""
-    x, y, w, h, theta = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta))
-    u = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * (w / 2)[:, None]
-    v = np.stack([-np.sin(theta), np.cos(theta)], axis=-1) * (h / 2)[:, None]
-    c = np.stack([x, y], axis=-1)
-    return np.stack([c - u - v, c + u - v, c + u + v, c - u + v], axis=1)
-
-
-def params_from_corners(corners: np.ndarray) -> tuple[np.ndarray, ...]:
-    """(N, 4, 2) corners → (x, y, w, h, theta): centre = mean, first-edge rule for w and θ."""
-    c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
-    centre = c.mean(axis=1)
-    e0 = c[:, 1] - c[:, 0]
-    e1 = c[:, 2] - c[:, 1]
-    w = np.hypot(e0[:, 0], e0[:, 1])
-    h = np.hypot(e1[:, 0], e1[:, 1])
-    theta = wrap_pi(np.arctan2(e0[:, 1], e0[:, 0]))
-    return centre[:, 0], centre[:, 1], w, h, theta
 
 
 def _column(values, n: int, dtype, default) -> np.ndarray:
@@ -134,10 +108,6 @@ class GraspSet:
         if isinstance(index, (int, np.integer)):
             index = [index]
         return GraspSet(**{f: getattr(self, f)[index] for f in _FIELDS})
-
-    @property
-    def centers(self) -> np.ndarray:
-        return np.stack([self.x, self.y], axis=-1)
 
     @property
     def params(self) -> np.ndarray:

@@ -79,7 +79,7 @@ def test_jacquard_to_jacquard_with_depth_and_mask(jacquard3, tmp_path):
     # Rectangles stay rectangles (no "non-rectangular quads" note from the writer).
     assert not any("rectangular" in n for n in rep["notes"]), rep["notes"]
     back = converters.read(dst, "jacquard")
-    src = converters.read(jacquard3, "jacquard").by_id()
+    src = {s.id: s for s in converters.read(jacquard3, "jacquard")}
     ids = sorted(s.id for s in back)
     assert ids == sorted(f"{i}_aug{k}" for i in src for k in range(2))
     assert sum(len(s.grasps) for s in back) == rep["grasps_out"]

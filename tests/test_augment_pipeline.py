@@ -179,7 +179,7 @@ def test_labels_names_scores_travel_with_their_grasps():
 
 
 def test_rectangles_stay_exact_rectangles_and_clicked_quads_stay_as_moved():
-    from graspdata.augment.augmenter import first_edge_rectangles
+    from graspdata.geometry import first_edge_rectangles
 
     rect = GraspSet.from_params([300.25], [200.5], [60], [20], [0.7]).corners[0]
     quad = rect + [[0, 0], [0.8, -0.3], [0, 0], [-0.5, 0.4]]  # a hand-clicked, skewed quad

@@ -9,6 +9,7 @@ import math
 import os
 import struct
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -383,7 +384,7 @@ def test_corpus_round_trip_same_numbers(corpus, tmp_path):
     for style in ("plain", "original"):
         out = tmp_path / style
         cornell.write(ds, out, WriteOptions(cornell_style=style, images="none"))
-        back = converters.read(out, "cornell").by_id()
+        back = {s.id: s for s in converters.read(out, "cornell")}
         for s in ds:
             np.testing.assert_array_equal(back[s.id].grasps.corners, s.grasps.corners)
             np.testing.assert_array_equal(back[s.id].grasps.label, s.grasps.label)
@@ -512,7 +513,7 @@ def test_keep_naming_images_and_subfolders(tmp_path):
     assert [p.name for p in out3.rglob("*") if p.is_file()] == ["pcd0001cpos.txt"]
     assert rep3.images == 0
     # and reading the output back pairs the image and depth again
-    back = converters.read(out, "cornell").by_id()
+    back = {s.id: s for s in converters.read(out, "cornell")}
     assert back["pcd0001"].image.name == "pcd0001r.png" and back["pcd0001"].size == (16, 12)
 
 
@@ -672,7 +673,7 @@ def test_ggcnn_loader_reads_what_was_written(mixed_sources, tmp_path, style):
     got = ggcnn_read(out)
     with open(out / "mapping.csv", newline="") as f:
         new_of = {r["original_id"]: r["new_id"] for r in csv.DictReader(f)}
-    by_id = ds.by_id()
+    by_id = {s.id: s for s in ds}
     assert set(got) == {new_of[k] for k in by_id}
     for oid, s in by_id.items():
         pos = s.grasps.corners[s.grasps.label]
@@ -700,7 +701,7 @@ def test_original_style_keeps_each_line_ending(tmp_path):
         b"10 10\n14 10\n14 12\n10 12\n"
     )
     (s,) = ds.samples
-    one = ds_of(s.with_grasps(s.grasps[:1]))
+    one = ds_of(replace(s, grasps=s.grasps[:1]))
     cornell.write(one, tmp_path / "one", WriteOptions(cornell_style="original", images="none"))
     assert (tmp_path / "one/pcd0100cpos.txt").read_bytes() == b"0 0 \r\n4 0 \r\n4 2 \r\n0 2\r\n"
 

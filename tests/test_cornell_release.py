@@ -121,8 +121,8 @@ def test_convert_to_every_format_and_back(release, counts, tmp_path, fmt):
     )
     code, out = cli("convert", mid, back, "--to", "cornell", "--images", "none")
     assert code == 0, out
-    src = converters.read(release, "cornell").by_id()
-    got = converters.read(back, "cornell").by_id()
+    src = {s.id: s for s in converters.read(release, "cornell")}
+    got = {s.id: s for s in converters.read(back, "cornell")}
     assert set(got) == set(src)
     for sid, s in src.items():
         if keeps_negatives:  # the very same corners, labels included

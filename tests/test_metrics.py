@@ -11,8 +11,10 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from graspdata import iou as iou_kernels
 from graspdata import metrics as M
 from graspdata.errors import DataError
+from graspdata.geometry import is_convex
 from graspdata.schema import GraspSet, corners_from_params
 
 SQRT2 = math.sqrt(2)
@@ -30,6 +32,11 @@ def box(x0, y0, x1, y1) -> np.ndarray:
 
 def one(a, b, mode="exact") -> float:
     return float(M.iou(a, b, mode)[0])
+
+
+def correct(pred: GraspSet, gt: GraspSet, **rule) -> bool:
+    """Whether one predicted grasp is correct against ``gt`` (one image) under the match rule."""
+    return bool(M.score({"s": gt}, {"s": pred}, **rule).correct[0])
 
 
 # -- hand-computed exact IoU --------------------------------------------------------------------
@@ -95,8 +102,8 @@ def test_exactly_quarter_iou_fails_strict_threshold():
     a, b = box(0, 0, 5, 1), box(3, 0, 8, 1)
     assert one(a, b) == 0.25
     ga, gb = GraspSet.from_corners(a), GraspSet.from_corners(b)
-    assert not M.matches(ga, gb)[0]
-    assert M.matches(ga, gb, iou_threshold=0.2499)[0]
+    assert not correct(ga, gb)
+    assert correct(ga, gb, iou_threshold=0.2499)
 
 
 def test_graspset_uses_rect_corners_not_kept():
@@ -125,27 +132,24 @@ def test_exactly_30_degrees_passes():
     gt = GraspSet.from_params(50, 50, 40, 20, theta)
     for delta in (np.deg2rad(30), np.pi / 6, -np.pi / 6):
         pred = GraspSet.from_params(50, 50, 40, 20, theta + delta)
-        assert M.matches(pred, gt)[0], delta
-    assert M.score(
-        {"s": gt}, {"s": GraspSet.from_params(50, 50, 40, 20, theta + np.pi / 6)}
-    ).n_correct
+        assert correct(pred, gt), delta
     # the same boxes a hair past 30° do not match
     pred = GraspSet.from_params(50, 50, 40, 20, theta + np.deg2rad(30.001))
-    assert not M.matches(pred, gt)[0]
+    assert not correct(pred, gt)
 
 
 def test_thresholds_are_parameters():
     gt = GraspSet.from_params(50, 50, 40, 20, 0.0)
     pred = GraspSet.from_params(50, 50, 40, 20, np.deg2rad(20))
-    assert M.matches(pred, gt)[0]
-    assert not M.matches(pred, gt, angle_threshold=np.deg2rad(15))[0]
-    assert not M.matches(pred, gt, iou_threshold=0.99)[0]
+    assert correct(pred, gt)
+    assert not correct(pred, gt, angle_threshold=np.deg2rad(15))
+    assert not correct(pred, gt, iou_threshold=0.99)
 
 
 def test_only_positive_ground_truth_counts():
     gt = GraspSet.from_params(50, 50, 40, 20, 0.0, label=[False])
     pred = GraspSet.from_params(50, 50, 40, 20, 0.0)
-    assert not M.matches(pred, gt)[0]
+    assert not correct(pred, gt)
 
 
 # -- properties ----------------------------------------------------------------------------------
@@ -259,7 +263,7 @@ def test_pairwise_matches_elementwise_and_far_pairs_are_zero():
 
 def test_elementwise_large_batch_crosses_chunks():
     rng = np.random.default_rng(4)
-    n = M._CHUNK * 2 + 17
+    n = iou_kernels._CHUNK * 2 + 17
     x, y = rng.uniform(0, 100, n), rng.uniform(0, 100, n)
     w, h = rng.uniform(5, 30, n), rng.uniform(5, 30, n)
     a = corners_from_params(x, y, w, h, rng.uniform(0, 3, n))
@@ -524,7 +528,7 @@ def test_general_quads_agree_with_shapely():
     # its covers() on every lattice point for the raster count
     rng = np.random.default_rng(11)
     a, b = hand_clicked(rng, 400, 6.0), hand_clicked(rng, 400, 6.0)
-    kinds = M._convex(a) & M._convex(b)
+    kinds = is_convex(a) & is_convex(b)
     assert 40 < (~kinds).sum() < 400  # both kinds present
     pa = shapely.make_valid(shapely.polygons(a))
     pb = shapely.make_valid(shapely.polygons(b))

@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from graspdata.cli import main
-from graspdata.qa import non_rectangularity, quad_area
+from graspdata.geometry import rect_deviation, shoelace_area
 from graspdata.schema import GraspSet
 
 RUN = CliRunner().invoke
@@ -48,8 +48,8 @@ def test_non_rectangularity_by_hand():
     # B's rectangle: centre (6, 2), w 10 along x, h √20: corners (1, 2 ∓ √5), (11, 2 ∓ √5).
     # Every corner of B is 1 px off in x and √5 − 2 = 0.23607 in y: √(1 + 0.23607²) = 1.027486.
     g = GraspSet.from_corners([A, A[::-1], B])  # A in both windings is a rectangle
-    np.testing.assert_allclose(non_rectangularity(g), [0, 0, BDEV], atol=1e-9)
-    np.testing.assert_allclose(quad_area(g.corners), [200, 200, 40])  # B: base 10 × height 4
+    np.testing.assert_allclose(rect_deviation(g.corners), [0, 0, BDEV], atol=1e-9)
+    np.testing.assert_allclose(shoelace_area(g.corners), [200, 200, 40])  # B: base 10 × height 4
 
 
 def test_stats_json_on_handmade(handmade):

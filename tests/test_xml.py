@@ -11,6 +11,7 @@ import os
 import re
 import tempfile
 import threading
+from dataclasses import replace
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -652,7 +653,7 @@ def test_reversed_winding_is_still_a_rectangle(tmp_path):
 def test_moved_axis_aligned_box_becomes_robndbox(tmp_path, corpus):
     s, _ = read_one(corpus / "rolabelimg/roLabelImg-demo/demo.xml")
     moved = s.grasps.with_corners(s.grasps.corners + [0.5, 0])  # no longer integer corners
-    converters.write(Dataset([s.with_grasps(moved)]), tmp_path / "o", "rolabelimg")
+    converters.write(Dataset([replace(s, grasps=moved)]), tmp_path / "o", "rolabelimg")
     kinds = [o["kind"] for o in raw_objects(tmp_path / "o" / "demo.xml")]
     assert kinds == ["robndbox"] * 4
 

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from ..errors import DataError, UsageError
+from ..geometry import first_edge_rectangles, is_rectangle
 from ..schema import GraspSet
 from .checks import similarity_error
 from .pipeline import DefaultPipeline, FixedPipeline, Pipeline
@@ -57,30 +58,13 @@ def _as_pipeline(pipeline) -> Pipeline:
     return FixedPipeline([pipeline])
 
 
-def first_edge_rectangles(corners: np.ndarray) -> np.ndarray:
-    """The exact rectangle each quad's first-edge rule describes (centre = corner mean,
-    w = |p1 − p0| along p0→p1, h = |p2 − p1|), keeping the quad's winding (unlike
-    ``corners_from_params``, which always winds one way: a flipped grasp keeps its mirror)."""
-    c = np.asarray(corners, dtype=np.float64)
-    centre = c.mean(axis=1)
-    e0, e1 = c[:, 1] - c[:, 0], c[:, 2] - c[:, 1]
-    w = np.linalg.norm(e0, axis=-1)
-    h = np.linalg.norm(e1, axis=-1)
-    u = np.divide(e0, w[:, None], out=np.tile([1.0, 0.0], (len(c), 1)), where=w[:, None] > 0)
-    side = np.where(e1[:, 0] * -u[:, 1] + e1[:, 1] * u[:, 0] < 0, -1.0, 1.0)
-    n = np.stack([-u[:, 1], u[:, 0]], axis=-1) * side[:, None]
-    a, b = u * (w / 2)[:, None], n * (h / 2)[:, None]
-    return np.stack([centre - a - b, centre + a - b, centre + a + b, centre - a + b], axis=1)
-
-
-def snap_rectangles(before: np.ndarray, after: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+def snap_rectangles(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     """Grasps that were exact rectangles before come out as exact rectangles: albumentations
     rounds keypoints to float32 (≈1e-4 px at 1000 px), which would make every rectangle a
     'hand-clicked quad' to the writers. Other quads (real Cornell clicks) are left as moved."""
     if not len(before):
         return after
-    scale = np.maximum(1.0, np.abs(before).max(axis=(1, 2)))
-    exact = np.abs(first_edge_rectangles(before) - before).max(axis=(1, 2)) <= tol * scale
+    exact = is_rectangle(before)
     if not exact.any():
         return after
     out = after.copy()

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import click
 
-from .. import converters, metrics, predictions
+from .. import converters, predictions, scoring
 from ..converters.base import ReadOptions
 from ..errors import UsageError
+from ..iou import IOU_MODES
 from ..outputs import atomic_write_text
 from .common import echo_json, handle_errors, jobs_option, json_option, read_options
 
@@ -66,7 +67,7 @@ def _num(v: float) -> float | None:
     "--iou",
     "iou_threshold",
     type=click.FloatRange(0, 1, max_open=True),
-    default=metrics.IOU_THRESHOLD,
+    default=scoring.IOU_THRESHOLD,
     show_default=True,
     help="A prediction is correct when its IoU with a positive ground truth is above this "
     "(strictly).",
@@ -91,7 +92,7 @@ def _num(v: float) -> float | None:
 )
 @click.option(
     "--iou-mode",
-    type=click.Choice(metrics.IOU_MODES),
+    type=click.Choice(IOU_MODES),
     default="exact",
     show_default=True,
     help="exact: polygon IoU. raster: count integer pixel points inside or on each rectangle "
@@ -99,7 +100,7 @@ def _num(v: float) -> float | None:
 )
 @click.option(
     "--gt-corners",
-    type=click.Choice(metrics.GT_CORNERS),
+    type=click.Choice(scoring.GT_CORNERS),
     help="Ground-truth shape: kept (the corners as read; default with --iou-mode exact), "
     "kept-rounded (each corner rounded to whole pixels, as GG-CNN's Cornell loader does; default "
     "with --iou-mode raster), rect (the rectangle of x, y, w, h, θ).",
@@ -150,7 +151,7 @@ def score(
     with IoU > --iou. Accuracy = correct images / ground-truth images; images without a
     prediction count as failures and are listed.
     """
-    gt_corners = gt_corners or metrics.DEFAULT_GT_CORNERS[iou_mode]
+    gt_corners = gt_corners or scoring.DEFAULT_GT_CORNERS[iou_mode]
     if per_image is not None and per_image.exists() and per_image.is_dir():
         raise UsageError(f"--per-image {per_image} is a folder")
     click.echo(f"reading ground truth {gt_path} ...", err=True)
@@ -167,7 +168,7 @@ def score(
     for w in pr.warnings + warns:
         click.echo(f"warning: {w}", err=True)
 
-    report = metrics.score(
+    report = scoring.score(
         {s.id: s.grasps for s in gt.samples},
         by_id,
         iou_threshold=iou_threshold,
@@ -210,7 +211,7 @@ def score(
     click.echo(format_report(report, summary))
 
 
-def format_report(report: metrics.ScoreReport, s: dict) -> str:
+def format_report(report: scoring.ScoreReport, s: dict) -> str:
     """The printed report: counts, accuracy, top-1 means, the IoU-threshold table, missing."""
     k = "top-1" if report.top_k == 1 else f"any of top-{s['top_k']}"
     mode = "exact polygon" if report.iou_mode == "exact" else "raster pixel count"
@@ -255,7 +256,7 @@ def format_report(report: metrics.ScoreReport, s: dict) -> str:
     return "\n".join(lines)
 
 
-def per_image_rows(report: metrics.ScoreReport) -> list[dict]:
+def per_image_rows(report: scoring.ScoreReport) -> list[dict]:
     """One record per ground-truth image (PER_IMAGE_COLUMNS); None where a value does not
     exist (no prediction)."""
     rows = []
@@ -283,7 +284,7 @@ def _cell(v) -> str:
     return repr(v) if isinstance(v, float) else str(v)
 
 
-def per_image_csv(report: metrics.ScoreReport) -> str:
+def per_image_csv(report: scoring.ScoreReport) -> str:
     """The per-image records as CSV: empty cells for None, correct as true / false."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")

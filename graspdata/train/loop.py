@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .. import metrics
+from .. import scoring
 from ..dataset import Sample
 from ..errors import DataError, UsageError
 from ..outputs import atomic_write_text
@@ -138,8 +138,8 @@ def evaluate(
         amp=cfg.amp and cuda,
     )
     gt = {ds.samples[j].id: ds.samples[j].grasps for j in mine}
-    rep = metrics.score(gt, preds, iou_mode=cfg.iou_mode)
-    strict = metrics.score(gt, preds, iou_mode=cfg.iou_mode, **STRICT)
+    rep = scoring.score(gt, preds, iou_mode=cfg.iou_mode)
+    strict = scoring.score(gt, preds, iou_mode=cfg.iou_mode, **STRICT)
     ok, ok_strict, n = dist.all_sum([rep.n_correct, strict.n_correct, rep.images], info)
     return {"val_acc": ok / n, "val_acc_strict": ok_strict / n, "val_images": int(n)}
 
