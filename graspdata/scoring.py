@@ -9,7 +9,7 @@ values given in radians) and IoU > ``iou`` (strict).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -62,7 +62,6 @@ class ScoreReport:
     iou_mode: str
     gt_corners: str = "rect"
     table_thresholds: tuple[float, ...] = TABLE_THRESHOLDS
-    extra: dict = field(default_factory=dict)
 
     @property
     def images(self) -> int:

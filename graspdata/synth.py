@@ -23,8 +23,9 @@ import numpy as np
 
 from .dataset import Dataset, Sample
 from .errors import UsageError
+from .geometry import corners_from_params
 from .pointcloud import encode_pcd, encode_tiff_float
-from .schema import GraspSet, corners_from_params
+from .schema import GraspSet
 
 SHAPES = ("bar", "box", "disc", "lshape")
 _SHIFT = 4  # sub-pixel bits for cv2 polygon drawing
