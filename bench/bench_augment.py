@@ -32,7 +32,7 @@ W, H, GRASPS = 640, 480, 10
 def scenes(n: int):
     """n (image, grasps) pairs: Jacquard RGB, rows 128..896 (1024×768) resized to 640×480."""
     from graspdata import converters
-    from graspdata.augment.io import read_image
+    from graspdata.imageio import read_image
 
     ds = converters.read(CORPUS, "jacquard")
     out = []
@@ -112,7 +112,7 @@ def pool_startup() -> float:
 
 def end_to_end(n_images: int, copies: int, jobs: int, root: Path) -> dict:
     from graspdata import converters
-    from graspdata.augment.io import encode
+    from graspdata.imageio import encode_image
     from graspdata.dataset import Dataset, Sample
 
     src = root / "src"
@@ -124,7 +124,7 @@ def end_to_end(n_images: int, copies: int, jobs: int, root: Path) -> dict:
             img, g = base[i % len(base)]
             p = src / "img" / f"s{i:04d}.png"
             p.write_bytes(
-                encode(np.ascontiguousarray(img[:, ::-1] if i >= len(base) else img), ".png")
+                encode_image(np.ascontiguousarray(img[:, ::-1] if i >= len(base) else img), ".png")
             )
             if i >= len(base):  # later copies are mirrored so files differ
                 g = g.with_corners(np.stack([W - 1 - g.corners[..., 0], g.corners[..., 1]], -1))

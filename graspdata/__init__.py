@@ -2,6 +2,7 @@
 
 from .dataset import Dataset, Sample
 from .errors import DataError, GraspdataError, Skip, UsageError
+from .imageio import read_image
 from .schema import GraspSet, corners_from_params, params_from_corners, wrap_pi
 
 __version__ = "0.1.0"
@@ -15,5 +16,6 @@ __all__ = [
     "UsageError",
     "corners_from_params",
     "params_from_corners",
+    "read_image",
     "wrap_pi",
 ]

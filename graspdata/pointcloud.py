@@ -219,13 +219,9 @@ def cloud_to_depth(
 
 def encode_tiff_float(depth: np.ndarray) -> bytes:
     """Uncompressed float32 TIFF bytes (GG-CNN-family loaders read no compressed TIFF)."""
-    import cv2
+    from .imageio import encode_image
 
-    arr = np.ascontiguousarray(depth, dtype=np.float32)
-    ok, buf = cv2.imencode(".tiff", arr, [cv2.IMWRITE_TIFF_COMPRESSION, 1])
-    if not ok:
-        raise RuntimeError("TIFF encoding failed")
-    return buf.tobytes()
+    return encode_image(np.asarray(depth, dtype=np.float32), ".tiff")
 
 
 def depth_name(cloud: Path) -> str:

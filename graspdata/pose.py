@@ -277,7 +277,7 @@ def sample_poses(
     grasps: GraspSet, depth_file: Path, K: Intrinsics, camera_to_base: np.ndarray | None = None
 ) -> Poses:
     """:func:`grasp_poses` with the depth read from ``depth_file``; DataError naming it."""
-    from .augment.io import read_plane
+    from .imageio import read_plane
 
     try:
         return grasp_poses(grasps, read_plane(depth_file, "depth"), K, camera_to_base)

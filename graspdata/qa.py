@@ -382,10 +382,11 @@ def _image_checks(s: Sample, f: str, decode: bool, problems: list[Problem]):
         return s.size
     got = image_size(p)
     if decode or got is None:
-        from .viz import quiet_imread
+        from .imageio import read_image
 
-        img = quiet_imread(p)
-        if img is None:
+        try:
+            img = read_image(p)
+        except DataError:
             problems.append(
                 Problem(ERROR, "unreadable-image", str(p), "cannot decode the image", sample=s.id)
             )

@@ -23,7 +23,8 @@ import numpy as np
 
 from .dataset import Dataset, Sample
 from .errors import UsageError
-from .pointcloud import encode_pcd, encode_tiff_float
+from .imageio import write_image
+from .pointcloud import encode_pcd
 from .schema import GraspSet, corners_from_params
 
 SHAPES = ("bar", "box", "disc", "lshape")
@@ -351,19 +352,6 @@ def sample_id(index: int) -> str:
     return f"pcd{index:04d}"
 
 
-def encode_png(rgb: np.ndarray, level: int | None = None) -> bytes:
-    """PNG bytes of an RGB (or single-channel) image; ``level`` 0–9 is zlib's compression
-    (None: OpenCV's default, the fastest here)."""
-    import cv2
-
-    arr = rgb[..., ::-1] if rgb.ndim == 3 else rgb
-    params = [] if level is None else [cv2.IMWRITE_PNG_COMPRESSION, int(level)]
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), params)
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return buf.tobytes()
-
-
 def scene_cloud(depth: np.ndarray, image: np.ndarray) -> bytes:
     """A Cornell-style point cloud (ASCII PCD, millimetres) of a scene: one point per pixel on
     its camera ray (pinhole, focal 525 px per 640 px of width, centred) at range ``depth``, so
@@ -406,14 +394,14 @@ def synth_dataset(
         )
         sid = sample_id(i)
         img = folder / f"{sid}.png"
-        atomic_write_bytes(img, encode_png(sc.image, png_level))
+        write_image(img, sc.image, level=png_level)
         dpath = mpath = None
         if depth:
             dpath = folder / f"{sid}d.tiff"
-            atomic_write_bytes(dpath, encode_tiff_float(sc.depth))
+            write_image(dpath, sc.depth)
         if masks:
             mpath = folder / f"{sid}_mask.png"
-            atomic_write_bytes(mpath, encode_png(sc.labels, png_level))
+            write_image(mpath, sc.labels, level=png_level)
         if clouds:
             atomic_write_bytes(folder / f"{sid}.txt", scene_cloud(sc.depth, sc.image))
         meta = {"synth": {"seed": seed, "index": i, "objects": [o.kind for o in sc.objects]}}

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from .dataset import Sample
+from .errors import DataError
+from .imageio import encode_image, read_rgb8
 from .schema import GraspSet
 
 RED = (255, 0, 0)
@@ -78,27 +80,13 @@ def draw_grasps(image: np.ndarray, grasps: GraspSet, style: Style = POSITIVE) ->
     return out
 
 
-def quiet_imread(path: Path, colour: bool = False) -> np.ndarray | None:
-    """cv2.imread (BGR when ``colour``, else unchanged) without OpenCV's own log lines for
-    broken files: the caller reports them."""
-    import cv2
-
-    log = cv2.utils.logging
-    level = log.getLogLevel()
-    log.setLogLevel(log.LOG_LEVEL_SILENT)
-    try:
-        return cv2.imread(str(path), cv2.IMREAD_COLOR if colour else cv2.IMREAD_UNCHANGED)
-    finally:
-        log.setLogLevel(level)
-
-
 def load_rgb(sample: Sample) -> tuple[np.ndarray, str | None]:
     """The sample's image as RGB uint8, or a grey canvas (and why) where there is none."""
     if sample.image is not None and Path(sample.image).is_file():
-        img = quiet_imread(sample.image, colour=True)
-        if img is not None:
-            return img[..., ::-1].copy(), None
-        why = f"cannot decode {sample.image}"
+        try:
+            return read_rgb8(sample.image), None
+        except DataError:
+            why = f"cannot decode {sample.image}"
     else:
         why = "no image" if sample.image is None else f"image {sample.image} not found"
     if sample.size is not None:
@@ -174,9 +162,5 @@ def contact_sheet(
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
-    import cv2
-
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(rgb[..., ::-1]))
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return buf.tobytes()
+    """PNG bytes of an RGB image (:func:`graspdata.imageio.encode_image`)."""
+    return encode_image(rgb, ".png")

@@ -10,7 +10,7 @@ import pytest
 
 from graspdata import converters
 from graspdata.augment import DefaultPipeline, GraspAugmenter
-from graspdata.augment.io import read_image, read_plane
+from graspdata.imageio import read_image, read_plane
 from graspdata.errors import DataError
 from graspdata.schema import GraspSet
 

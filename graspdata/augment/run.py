@@ -24,9 +24,9 @@ from .. import converters, workers
 from ..converters.base import WriteOptions
 from ..dataset import Dataset, Sample
 from ..errors import DataError, UsageError
+from ..imageio import encode_image, read_image, read_plane
 from ..outputs import safe_join, staged_dir
 from .augmenter import GraspAugmenter
-from .io import encode, read_image, read_plane
 from .pipeline import Pipeline
 from .seeding import sample_seed
 
@@ -124,14 +124,14 @@ def augment_sample(
         # images/<DST name>/...: a writer that records the image's folder (XML <folder>)
         # then names DST, where the image ends up, not this scratch folder.
         img_path = safe_join(scratch, f"images/{folder}/{new_id}{suffix}")
-        _write(img_path, encode(r.image, suffix))
+        _write(img_path, encode_image(r.image, suffix))
         depth_path = mask_path = None
         if r.depth is not None:
             depth_path = safe_join(scratch, f"depth/{new_id}{Path(s.depth).suffix.lower()}")
-            _write(depth_path, encode(r.depth, depth_path.suffix, colour=False))
+            _write(depth_path, encode_image(r.depth, depth_path.suffix, colour=False))
         if r.mask is not None:
             mask_path = safe_join(scratch, f"mask/{new_id}{Path(s.mask).suffix.lower()}")
-            _write(mask_path, encode(r.mask, mask_path.suffix, colour=False))
+            _write(mask_path, encode_image(r.mask, mask_path.suffix, colour=False))
         res.encode_s += time.perf_counter() - tb
         res.augment_s += tb - ta
         oh, ow = r.image.shape[:2]

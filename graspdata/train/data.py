@@ -25,6 +25,7 @@ import torch
 
 from ..dataset import Sample
 from ..errors import DataError
+from ..imageio import read_plane, read_rgb8
 from ..schema import GraspSet
 from .choices import CHANNELS
 from .targets import TargetConfig, build_targets
@@ -108,22 +109,9 @@ class Letterbox:
         return g.replace(score=rows[:, 5], sample=np.full(len(g), sample, dtype=object))
 
 
-def read_image(path) -> np.ndarray:
-    """H×W×3 uint8 RGB; DataError naming the file when it is missing or cannot be decoded."""
-    import cv2
-
-    if path is None:
-        raise DataError("sample has no image file")
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise DataError("cannot read image (missing, empty or not an image OpenCV decodes)", path)
-    return np.ascontiguousarray(img[..., ::-1])
-
-
 def read_depth(path) -> np.ndarray:
     """H×W float32 depth, holes filled and normalised (see the module docstring); DataError
     naming the file when it cannot be read or holds no valid value."""
-    from ..augment.io import read_plane
     from ..pointcloud import inpaint_holes
 
     d = read_plane(path, "depth").astype(np.float64)
@@ -150,7 +138,7 @@ def load_frame(
     DataError naming the file (or ``where`` and the sample) for a missing or mismatched one."""
     img = d = None
     if channels != "depth":
-        img = read_image(image)
+        img = read_rgb8(image)
     if channels != "rgb":
         if depth is None:
             raise DataError(f"sample {sid!r} has no depth file ({channels} input needs one)", where)

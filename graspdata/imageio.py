@@ -1,0 +1,179 @@
+"""Reading and writing image files (OpenCV, imported on first use): the one place that decodes
+or encodes one. Colour images are RGB(A) in memory (albumentations' colour transforms and every
+drawing expect it) and written back in the file's own channel order; grey images and
+single-channel planes (depth, masks) are H×W; every read keeps the file's bit depth unless it
+says otherwise. A missing, unreadable or undecodable file is a DataError naming it, and
+OpenCV's own log lines are kept off stderr (the caller reports the error once)."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DataError
+from .outputs import atomic_write_bytes
+
+#: The extensions of image files (lower case), in the order a search tries them.
+IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+#: The extensions of depth images, in the order a search tries them (float32 TIFF first).
+DEPTH_EXTS = (".tiff", ".tif", ".png")
+
+#: Encoder defaults: fast lossless PNG (zlib level 1), high-quality JPEG. TIFF is always
+#: written uncompressed (what GG-CNN-style loaders read without extra codecs); WebP without a
+#: quality is lossless.
+PNG_LEVEL = 1
+JPEG_QUALITY = 95
+
+
+class _QuietOpenCV:
+    """Silence OpenCV's log while any thread is inside the block (its log level is
+    process-wide: the first thread in saves it, the last one out restores it)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._inside = 0
+        self._saved = 0
+
+    def __enter__(self) -> None:
+        import cv2
+
+        log = cv2.utils.logging
+        with self._lock:
+            if self._inside == 0:
+                self._saved = log.getLogLevel()
+                log.setLogLevel(log.LOG_LEVEL_SILENT)
+            self._inside += 1
+
+    def __exit__(self, *exc) -> None:
+        import cv2
+
+        with self._lock:
+            self._inside -= 1
+            if self._inside == 0:
+                cv2.utils.logging.setLogLevel(self._saved)
+
+
+_quiet = _QuietOpenCV()
+
+
+def _decode(path: Path | None, what: str, flags: int | None = None) -> np.ndarray:
+    """The decoded file (``flags``: cv2.IMREAD_*, default unchanged)."""
+    import cv2
+
+    if path is None:
+        raise DataError(f"sample has no {what} file")
+    path = Path(path)
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except FileNotFoundError:
+        raise DataError(f"{what} file not found", path) from None
+    except OSError as e:
+        raise DataError(f"cannot read {what} file ({e.strerror})", path) from None
+    arr = None
+    if data.size:
+        with _quiet:
+            arr = cv2.imdecode(data, cv2.IMREAD_UNCHANGED if flags is None else flags)
+    if arr is None:
+        raise DataError(
+            f"cannot read {what}: the file cannot be decoded (not an image, or truncated)", path
+        )
+    return arr
+
+
+def read_image(path: str | Path, what: str = "image") -> np.ndarray:
+    """H×W×3 RGB, H×W×4 RGBA or H×W grey, in the file's bit depth (uint8, uint16, float32
+    TIFF, ...); pixels as stored (no EXIF rotation). ``what`` names the file in errors."""
+    import cv2
+
+    img = _decode(path, what)
+    if img.ndim == 3 and img.shape[2] == 3:
+        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    if img.ndim == 3 and img.shape[2] == 4:
+        return cv2.cvtColor(img, cv2.COLOR_BGRA2RGBA)
+    if img.ndim == 3 and img.shape[2] == 1:
+        return img[:, :, 0]
+    return img
+
+
+def read_rgb8(path: str | Path, what: str = "image") -> np.ndarray:
+    """H×W×3 uint8 RGB whatever the file holds (OpenCV's conversion: grey repeated, alpha
+    dropped, 16-bit scaled to 8); pixels as stored (no EXIF rotation)."""
+    import cv2
+
+    img = _decode(path, what, cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
+    return np.ascontiguousarray(img[..., ::-1])
+
+
+def read_plane(path: str | Path, what: str = "depth") -> np.ndarray:
+    """A single-channel map (depth, mask) as stored: float32 TIFF, 16-bit or 8-bit PNG. A
+    multi-channel file is accepted when its channels are equal."""
+    img = _decode(path, what)
+    if img.ndim == 3:
+        if img.shape[2] != 1 and not (img[..., :1] == img).all():
+            raise DataError(f"{what} image has {img.shape[2]} different channels", path)
+        img = img[:, :, 0]
+    return img
+
+
+def encode_image(
+    arr: np.ndarray,
+    suffix: str,
+    colour: bool = True,
+    level: int | None = None,
+    quality: int | None = None,
+) -> bytes:
+    """``arr`` encoded for a file ending in ``suffix`` (".png", ".jpg", ".tiff", ".webp",
+    ...). ``colour``: a 3- or 4-channel ``arr`` is RGB(A) (else it is written as given).
+    ``level``: PNG zlib level 0–9 (default :data:`PNG_LEVEL`); ``quality``: JPEG or WebP
+    quality 1–100 (default :data:`JPEG_QUALITY`; WebP lossless)."""
+    import cv2
+
+    suffix = suffix.lower()
+    if colour and arr.ndim == 3 and arr.shape[2] == 3:
+        arr = cv2.cvtColor(arr, cv2.COLOR_RGB2BGR)
+    elif colour and arr.ndim == 3 and arr.shape[2] == 4:
+        arr = cv2.cvtColor(arr, cv2.COLOR_RGBA2BGRA)
+    if suffix == ".png":
+        # One fixed filter (UP) instead of libpng's per-row choice: measured 27 ms against
+        # 54 ms (OpenCV's default) for a 640×480 photo, and smaller, at every level.
+        params = [
+            cv2.IMWRITE_PNG_COMPRESSION,
+            PNG_LEVEL if level is None else int(level),
+            cv2.IMWRITE_PNG_FILTER,
+            cv2.IMWRITE_PNG_FILTER_UP,
+        ]
+    elif suffix in (".jpg", ".jpeg"):
+        params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY if quality is None else int(quality)]
+    elif suffix in (".tif", ".tiff"):
+        params = [cv2.IMWRITE_TIFF_COMPRESSION, cv2.IMWRITE_TIFF_COMPRESSION_NONE]
+    elif suffix == ".webp" and quality is not None:
+        params = [cv2.IMWRITE_WEBP_QUALITY, int(quality)]
+    else:
+        params = []
+    try:
+        with _quiet:
+            ok, buf = cv2.imencode(suffix, np.ascontiguousarray(arr), params)
+    except cv2.error as e:
+        raise DataError(f"cannot encode a {arr.dtype} image as {suffix}: {e.msg}") from None
+    if not ok:
+        raise DataError(f"cannot encode a {arr.dtype} image as {suffix}")
+    return buf.tobytes()
+
+
+def write_image(
+    path: str | Path,
+    arr: np.ndarray,
+    colour: bool = True,
+    level: int | None = None,
+    quality: int | None = None,
+) -> None:
+    """Write ``arr`` atomically to ``path``, encoded for its extension (see
+    :func:`encode_image`); a DataError naming ``path`` when it cannot be encoded."""
+    path = Path(path)
+    try:
+        data = encode_image(arr, path.suffix, colour, level, quality)
+    except DataError as e:
+        raise DataError(e.message, path) from None
+    atomic_write_bytes(path, data)
