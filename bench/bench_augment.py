@@ -112,8 +112,8 @@ def pool_startup() -> float:
 
 def end_to_end(n_images: int, copies: int, jobs: int, root: Path) -> dict:
     from graspdata import converters
-    from graspdata.imageio import encode_image
     from graspdata.dataset import Dataset, Sample
+    from graspdata.imageio import encode_image
 
     src = root / "src"
     if not src.exists():

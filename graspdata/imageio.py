@@ -26,6 +26,16 @@ DEPTH_EXTS = (".tiff", ".tif", ".png")
 PNG_LEVEL = 1
 JPEG_QUALITY = 95
 
+#: What each format keeps exactly: (dtypes, channel counts). OpenCV would silently saturate
+#: anything else to 8 bits or drop the alpha channel. TIFF keeps every dtype OpenCV writes.
+_KEEPS = {
+    ".png": (("uint8", "uint16"), (1, 3, 4)),
+    ".jpg": (("uint8",), (1, 3)),
+    ".jpeg": (("uint8",), (1, 3)),
+    ".bmp": (("uint8",), (1, 3, 4)),
+    ".webp": (("uint8",), (1, 3, 4)),
+}
+
 
 class _QuietOpenCV:
     """Silence OpenCV's log while any thread is inside the block (its log level is
@@ -127,10 +137,18 @@ def encode_image(
     """``arr`` encoded for a file ending in ``suffix`` (".png", ".jpg", ".tiff", ".webp",
     ...). ``colour``: a 3- or 4-channel ``arr`` is RGB(A) (else it is written as given).
     ``level``: PNG zlib level 0–9 (default :data:`PNG_LEVEL`); ``quality``: JPEG or WebP
-    quality 1–100 (default :data:`JPEG_QUALITY`; WebP lossless)."""
+    quality 1–100 (default :data:`JPEG_QUALITY`; WebP lossless). A DataError for what the
+    format cannot hold exactly (a float32 PNG, a 16-bit JPEG, RGBA JPEG), not a lossy copy."""
     import cv2
 
     suffix = suffix.lower()
+    dtypes, channels = _KEEPS.get(suffix, ((arr.dtype.name,), (1, 3, 4)))
+    n = arr.shape[2] if arr.ndim == 3 else 1
+    if arr.dtype.name not in dtypes or n not in channels:
+        raise DataError(
+            f"a {suffix} file cannot hold a {arr.dtype} image with {n} channel(s) "
+            f"({suffix} holds {' or '.join(dtypes)} with {', '.join(map(str, channels))})"
+        )
     if colour and arr.ndim == 3 and arr.shape[2] == 3:
         arr = cv2.cvtColor(arr, cv2.COLOR_RGB2BGR)
     elif colour and arr.ndim == 3 and arr.shape[2] == 4:

@@ -10,8 +10,8 @@ import pytest
 
 from graspdata import converters
 from graspdata.augment import DefaultPipeline, GraspAugmenter
-from graspdata.imageio import read_image, read_plane
 from graspdata.errors import DataError
+from graspdata.imageio import read_image, read_plane
 from graspdata.schema import GraspSet
 
 A = pytest.importorskip("albumentations")
