@@ -68,7 +68,7 @@ class _QuietOpenCV:
 _quiet = _QuietOpenCV()
 
 
-def _decode(path: Path | None, what: str, flags: int | None = None) -> np.ndarray:
+def _decode(path: str | Path | None, what: str, flags: int | None = None) -> np.ndarray:
     """The decoded file (``flags``: cv2.IMREAD_*, default unchanged)."""
     import cv2
 
@@ -92,7 +92,7 @@ def _decode(path: Path | None, what: str, flags: int | None = None) -> np.ndarra
     return arr
 
 
-def read_image(path: str | Path, what: str = "image") -> np.ndarray:
+def read_image(path: str | Path | None, what: str = "image") -> np.ndarray:
     """H×W×3 RGB, H×W×4 RGBA or H×W grey, in the file's bit depth (uint8, uint16, float32
     TIFF, ...); pixels as stored (no EXIF rotation). ``what`` names the file in errors."""
     import cv2
@@ -107,7 +107,7 @@ def read_image(path: str | Path, what: str = "image") -> np.ndarray:
     return img
 
 
-def read_rgb8(path: str | Path, what: str = "image") -> np.ndarray:
+def read_rgb8(path: str | Path | None, what: str = "image") -> np.ndarray:
     """H×W×3 uint8 RGB whatever the file holds (OpenCV's conversion: grey repeated, alpha
     dropped, 16-bit scaled to 8); pixels as stored (no EXIF rotation)."""
     import cv2
@@ -116,7 +116,7 @@ def read_rgb8(path: str | Path, what: str = "image") -> np.ndarray:
     return np.ascontiguousarray(img[..., ::-1])
 
 
-def read_plane(path: str | Path, what: str = "depth") -> np.ndarray:
+def read_plane(path: str | Path | None, what: str = "depth") -> np.ndarray:
     """A single-channel map (depth, mask) as stored: float32 TIFF, 16-bit or 8-bit PNG. A
     multi-channel file is accepted when its channels are equal."""
     img = _decode(path, what)
