@@ -306,7 +306,7 @@ def test_pipeline_file_faults_are_usage_errors(tmp_path, sample_data, data, expe
 def _checkpoint(path: Path, **fields) -> Path:
     import torch
 
-    from graspdata.train.predict import CKPT_FORMAT
+    from graspdata.train.checkpoint import CKPT_FORMAT
 
     ck = {"format": CKPT_FORMAT, "model_config": {}, "state_dict": {}, "input_size": 64}
     ck.update(fields)

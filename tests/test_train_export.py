@@ -14,9 +14,10 @@ ort = pytest.importorskip("onnxruntime", reason="the check runs the model with o
 
 from test_train_cli import run_cli  # noqa: E402
 
+from graspdata.train.checkpoint import CKPT_FORMAT, save_checkpoint  # noqa: E402
 from graspdata.train.decode import decode  # noqa: E402
 from graspdata.train.model import STRIDE, GRCenterNet, ModelConfig  # noqa: E402
-from graspdata.train.predict import CKPT_FORMAT, image_batches, save_checkpoint  # noqa: E402
+from graspdata.train.predict import image_batches  # noqa: E402
 
 # torch's TorchScript ONNX exporter warns about its own internals (not graspdata's concern)
 pytestmark = pytest.mark.filterwarnings("ignore:The feature will be removed:DeprecationWarning")

@@ -9,13 +9,9 @@ torch = pytest.importorskip("torch")
 
 from graspdata import metrics  # noqa: E402
 from graspdata.synth import synth_dataset  # noqa: E402
+from graspdata.train.checkpoint import load_checkpoint, model_from_checkpoint  # noqa: E402
 from graspdata.train.loop import train  # noqa: E402
-from graspdata.train.predict import (  # noqa: E402
-    image_batches,
-    load_checkpoint,
-    model_from_checkpoint,
-    predict_batches,
-)
+from graspdata.train.predict import image_batches, predict_batches  # noqa: E402
 from graspdata.train.presets import preset  # noqa: E402
 
 

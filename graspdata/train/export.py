@@ -18,9 +18,9 @@ import torch
 
 from ..errors import UsageError
 from ..outputs import atomic_write_bytes
+from .checkpoint import CKPT_FORMAT, load_checkpoint, model_from_checkpoint
 from .data import MEAN, PAD_VALUE, STD
 from .model import STRIDE
-from .predict import CKPT_FORMAT, load_checkpoint, model_from_checkpoint
 
 OUTPUTS = ("hm", "off", "size", "angle")
 LETTERBOX = (

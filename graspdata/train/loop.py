@@ -11,60 +11,43 @@ takes batch / W."""
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
-from .. import metrics
 from ..dataset import Sample
 from ..errors import DataError, UsageError
 from ..outputs import atomic_write_text
 from . import dist
 from .backbones import load_backbone_weights
-from .data import GraspAugment, GraspTorchDataset, to_tensor
+from .checkpoint import init_from_checkpoint, resume_run, save_run
+from .data import GraspAugment, GraspTorchDataset
+from .evaluate import evaluate
 from .loss import total_loss
-from .model import STRIDE, GRCenterNet, ModelConfig, load_model_state
-from .predict import (
-    CKPT_FORMAT,
-    init_from_checkpoint,
-    load_checkpoint,
-    predict_batches,
-    save_checkpoint,
-)
+from .model import STRIDE, GRCenterNet
 from .presets import TrainConfig
+from .runlog import progress, row_line, write_logs
 from .targets import TargetConfig
 
-LOG_FIELDS = [
-    "epoch",
-    "step",
-    "time_s",
-    "lr",
-    "loss",
-    "hm",
-    "off",
-    "size",
-    "angle",
-    "val_acc",
-    "val_acc_strict",
-    "val_images",
-    "val_s",
-    "best_acc",
-]
-STRICT = {"iou_threshold": 0.5, "angle_threshold": math.radians(15)}
+LOSS_KEYS = ("total", "hm", "off", "size", "angle")
+RUN_FILES = ("last.pt", "best.pt", "log.csv", "log.json", "config.json")
 
 
 def stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
+
+
+def _quiet(msg: str) -> None:
+    """The log of ranks other than 0."""
 
 
 def check_samples(samples: Sequence[Sample], what: str, keep_empty: bool) -> list[Sample]:
@@ -85,12 +68,20 @@ def check_samples(samples: Sequence[Sample], what: str, keep_empty: bool) -> lis
 
 @dataclass
 class RunState:
+    """A run's progress, saved in last.pt for ``--resume``."""
+
     epoch: int = 0  # epochs completed
     step: int = 0
     best_acc: float = -1.0
     best_epoch: int = 0
-    elapsed: float = 0.0
-    history: list | None = None
+    elapsed: float = 0.0  # seconds, as of the last checkpoint
+    history: list[dict] = field(default_factory=list)
+
+    @classmethod
+    def from_dict(cls, r: dict[str, Any]) -> RunState:
+        return cls(
+            r["epoch"], r["step"], r["best_acc"], r["best_epoch"], r["elapsed"], list(r["history"])
+        )
 
 
 def _lr_at(cfg: TrainConfig, epoch: int) -> float:
@@ -107,60 +98,6 @@ def weights_digest(model: torch.nn.Module) -> str:
     return h.hexdigest()[:16]
 
 
-def evaluate(
-    model: GRCenterNet,
-    ds: GraspTorchDataset,
-    info: dist.DistInfo,
-    cfg: TrainConfig,
-    batch: int,
-) -> dict:
-    """Rectangle-metric accuracy (top-1, IoU > 0.25, ≤ 30°) and the strict one (IoU > 0.5,
-    ≤ 15°) over the whole validation set; each rank scores its share, the counts are summed."""
-    mine = list(range(info.rank, len(ds), info.world))
-
-    def batches():
-        for i in range(0, len(mine), batch):
-            idx = mine[i : i + batch]
-            items = [ds.letterbox(j) for j in idx]
-            yield (
-                [ds.samples[j].id for j in idx],
-                torch.stack([to_tensor(im, d) for im, d, _ in items]),
-                [lb for _, _, lb in items],
-            )
-
-    cuda = info.device.startswith("cuda")
-    preds = predict_batches(
-        model,
-        batches(),
-        k=1,
-        device=info.device,
-        channels_last=cfg.channels_last and cuda,
-        amp=cfg.amp and cuda,
-    )
-    gt = {ds.samples[j].id: ds.samples[j].grasps for j in mine}
-    rep = metrics.score(gt, preds, iou_mode=cfg.iou_mode)
-    strict = metrics.score(gt, preds, iou_mode=cfg.iou_mode, **STRICT)
-    ok, ok_strict, n = dist.all_sum([rep.n_correct, strict.n_correct, rep.images], info)
-    return {"val_acc": ok / n, "val_acc_strict": ok_strict / n, "val_images": int(n)}
-
-
-def _collate(items: list[dict]) -> dict:
-    return {k: torch.stack([torch.as_tensor(it[k]) for it in items]) for k in items[0]}
-
-
-def _write_logs(out: Path, history: list, cfg: TrainConfig, extra: dict) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, LOG_FIELDS, extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    for row in history:
-        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
-    atomic_write_text(out / "log.csv", buf.getvalue())
-    atomic_write_text(
-        out / "log.json",
-        json.dumps({"config": cfg.to_dict(), **extra, "history": history}, indent=2) + "\n",
-    )
-
-
 def prepare_out(out: Path, resume: bool, overwrite: bool) -> None:
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -174,7 +111,7 @@ def prepare_out(out: Path, resume: bool, overwrite: bool) -> None:
             raise UsageError(
                 f"run folder {out} is not empty (use --resume to continue it or --overwrite)"
             )
-        for f in ("last.pt", "best.pt", "log.csv", "log.json", "config.json"):
+        for f in RUN_FILES:
             (out / f).unlink(missing_ok=True)
 
 
@@ -191,17 +128,35 @@ def train(
     out = Path(out)
     info = dist.setup()
     try:
-        return _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info)
+        run = _start(
+            train_samples, val_samples, cfg, out, resume, info, log if info.main else _quiet
+        )
+        run.on_eval = on_eval
+        run.fit()
+        if info.enabled:
+            log(
+                f"rank {info.rank}/{info.world}: weights {weights_digest(run.model)} "
+                f"best_acc {run.state.best_acc:.6f} epochs {run.state.epoch} "
+                f"steps {run.state.step}"
+            )
+        dist.barrier(info)
+        return run.summary()
     finally:
         dist.cleanup(info)
 
 
-def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> dict:
-    say = log if info.main else (lambda msg: None)
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    elif info.enabled and not info.device.startswith("cuda"):
-        torch.set_num_threads(max(1, torch.get_num_threads() // info.world))
+def _start(
+    train_samples: Sequence[Sample],
+    val_samples: Sequence[Sample],
+    cfg: TrainConfig,
+    out: Path,
+    resume: bool,
+    info: dist.DistInfo,
+    say: Callable[[str], None],
+) -> _Run:
+    """Check the samples, build the model, optimizer, data and loader (resuming from
+    ``out/last.pt`` when ``resume``) and write config.json."""
+    _set_threads(cfg, info)
     if cfg.batch_size % info.world:
         raise UsageError(f"batch size {cfg.batch_size} is not a multiple of {info.world} processes")
     train_samples = check_samples(train_samples, "training", keep_empty=True)
@@ -214,6 +169,73 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed % 2**32)
 
+    model = _model(cfg, info, resume)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    scaler = torch.amp.GradScaler("cuda", enabled=cfg.amp and cuda)
+    state = RunState()
+    if resume:
+        state = RunState.from_dict(resume_run(out / "last.pt", cfg, model, opt, scaler))
+        if state.epoch >= cfg.epochs:
+            raise UsageError(f"--resume: the run already has {state.epoch} of {cfg.epochs} epochs")
+        say(f"resuming {out} after epoch {state.epoch}")
+    net: torch.nn.Module = model
+    if info.enabled:
+        net = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[info.local_rank] if cuda else None
+        )
+
+    train_ds, val_ds = _datasets(train_samples, val_samples, cfg, say)
+    sampler = torch.utils.data.DistributedSampler(
+        train_ds, num_replicas=info.world, rank=info.rank, shuffle=True, seed=cfg.seed
+    )
+    loader = torch.utils.data.DataLoader(
+        train_ds,
+        batch_size=cfg.batch_size // info.world,
+        sampler=sampler,
+        num_workers=cfg.workers,
+        collate_fn=_collate,
+        pin_memory=cuda,
+        persistent_workers=False,
+    )
+    if info.main:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
+    m = cfg.model
+    say(
+        f"training {m.backbone} / {m.attention} / {m.decoder} / {m.angle_encoding} / "
+        f"{m.channels} at {cfg.input_size} px on {len(train_ds)} images"
+        + (f", validating on {len(val_ds)}" if val_ds else ", no validation")
+        + (f" ({dropped_val} without positive grasps left out)" if dropped_val else "")
+        + f"; {info.world} process(es) on {info.device}, {torch.get_num_threads()} threads"
+    )
+    return _Run(
+        cfg,
+        info,
+        out,
+        say,
+        model,
+        net,
+        opt,
+        scaler,
+        state,
+        train_ds,
+        val_ds,
+        sampler,
+        loader,
+        dropped_val,
+    )
+
+
+def _set_threads(cfg: TrainConfig, info: dist.DistInfo) -> None:
+    """``cfg.threads``, or under torchrun on CPU the cores shared out between the processes."""
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    elif info.enabled and not info.device.startswith("cuda"):
+        torch.set_num_threads(max(1, torch.get_num_threads() // info.world))
+
+
+def _model(cfg: TrainConfig, info: dist.DistInfo, resume: bool) -> GRCenterNet:
+    """The model on its device: fresh, or from backbone weights and/or ``cfg.init``."""
     model = GRCenterNet(cfg.model)
     if cfg.backbone_weights:
         load_backbone_weights(model.backbone, Path(cfg.backbone_weights))
@@ -222,39 +244,19 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
     if cfg.init:
         init_from_checkpoint(model, Path(cfg.init))
     model.to(info.device)
-    if cfg.channels_last and cuda:
+    if cfg.channels_last and info.device.startswith("cuda"):
         model = model.to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    scaler = torch.amp.GradScaler("cuda", enabled=cfg.amp and cuda)
-    state = RunState(history=[])
-    if resume:
-        ck = load_checkpoint(out / "last.pt")
-        if (
-            ModelConfig.from_dict(ck["model_config"]) != cfg.model
-            or ck["input_size"] != cfg.input_size
-        ):
-            raise UsageError(
-                f"--resume: {out / 'last.pt'} was trained as {ck['model_config']} at "
-                f"{ck['input_size']} px; this command asks for {cfg.model.to_dict()} at "
-                f"{cfg.input_size} px"
-            )
-        load_model_state(model, ck["state_dict"], str(out / "last.pt"))
-        opt.load_state_dict(ck["optimizer"])
-        if ck.get("scaler"):
-            scaler.load_state_dict(ck["scaler"])
-        r = ck["run"]
-        state = RunState(
-            r["epoch"], r["step"], r["best_acc"], r["best_epoch"], r["elapsed"], list(r["history"])
-        )
-        if state.epoch >= cfg.epochs:
-            raise UsageError(f"--resume: the run already has {state.epoch} of {cfg.epochs} epochs")
-        say(f"resuming {out} after epoch {state.epoch}")
-    net = model
-    if info.enabled:
-        net = torch.nn.parallel.DistributedDataParallel(
-            model, device_ids=[info.local_rank] if cuda else None
-        )
+    return model
 
+
+def _datasets(
+    train_samples: Sequence[Sample],
+    val_samples: Sequence[Sample],
+    cfg: TrainConfig,
+    say: Callable[[str], None],
+) -> tuple[GraspTorchDataset, GraspTorchDataset | None]:
+    """The training set (augmented when ``cfg.augment``) and the validation set or None;
+    decoded up front when ``cfg.cache``."""
     tcfg = TargetConfig(STRIDE, cfg.max_objects, angle_encoding=cfg.model.angle_encoding)
     aug = GraspAugment(cfg.augment_pipeline) if cfg.augment else None
     ch = cfg.model.channels
@@ -265,207 +267,192 @@ def _train(train_samples, val_samples, cfg, out, resume, on_eval, log, info) -> 
     if cfg.cache:
         for name, d in (("training", train_ds), ("validation", val_ds)):
             if d is not None:
-                d.preload(_progress(say, f"decoding {name} images"))
+                d.preload(progress(say, f"decoding {name} images"))
     else:
         train_ds.cache = False
-    sampler = torch.utils.data.DistributedSampler(
-        train_ds, num_replicas=info.world, rank=info.rank, shuffle=True, seed=cfg.seed
-    )
-    per_rank = cfg.batch_size // info.world
-    loader = torch.utils.data.DataLoader(
-        train_ds,
-        batch_size=per_rank,
-        sampler=sampler,
-        num_workers=cfg.workers,
-        collate_fn=_collate,
-        pin_memory=cuda,
-        persistent_workers=False,
-    )
-    if info.main:
-        out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
-    say(
-        f"training {cfg.model.backbone} / {cfg.model.attention} / {cfg.model.decoder} / "
-        f"{cfg.model.angle_encoding} / {ch} at {cfg.input_size} px on {len(train_ds)} images"
-        + (f", validating on {len(val_ds)}" if val_ds else ", no validation")
-        + (f" ({dropped_val} without positive grasps left out)" if dropped_val else "")
-        + f"; {info.world} process(es) on {info.device}, {torch.get_num_threads()} threads"
-    )
+    return train_ds, val_ds
 
-    t0 = time.perf_counter() - state.elapsed
-    cpu0 = time.process_time()  # for time_clock 'cpu': this process's CPU seconds
-    steps_per_epoch = len(loader)
-    stop = False
 
-    def record(row: dict | None) -> bool:
-        """Update best / history with an evaluation row; True when it is a new best."""
-        if row is None:
-            return False
-        improved = "val_acc" in row and row["val_acc"] > state.best_acc
-        if improved:
-            state.best_acc, state.best_epoch = row["val_acc"], row["epoch"]
-        row["best_acc"] = state.best_acc if "val_acc" in row else None
-        state.history.append(row)
-        _announce(say, row, cfg)
-        if on_eval is not None and info.main:
-            on_eval(row)
-        return improved
+def _collate(items: list[dict]) -> dict:
+    return {k: torch.stack([torch.as_tensor(it[k]) for it in items]) for k in items[0]}
 
-    def save(best: bool, checkpoints: bool = True) -> None:
-        """Logs always; last.pt (and best.pt when ``best``, or every time without validation)
-        when ``checkpoints``. best.pt leaves out the optimizer state (it is for inference)."""
-        if not info.main:
-            return
-        if checkpoints:
-            ck = {
-                "format": CKPT_FORMAT,
-                "model_config": cfg.model.to_dict(),
-                "train_config": cfg.to_dict(),
-                "input_size": cfg.input_size,
-                "stride": STRIDE,
-                "state_dict": model.state_dict(),
-                "run": {
-                    "epoch": state.epoch,
-                    "step": state.step,
-                    "best_acc": state.best_acc,
-                    "best_epoch": state.best_epoch,
-                    "elapsed": time.perf_counter() - t0,
-                    "history": state.history,
-                },
-            }
-            if best or val_ds is None:
-                save_checkpoint(out / "best.pt", ck)
-            ck["optimizer"] = opt.state_dict()
-            ck["scaler"] = scaler.state_dict() if scaler.is_enabled() else {}
-            save_checkpoint(out / "last.pt", ck)
-        _write_logs(out, state.history, cfg, summary())
 
-    def summary() -> dict:
-        return {
-            "best_acc": state.best_acc if val_ds else None,
-            "best_epoch": state.best_epoch,
-            "epochs": state.epoch,
-            "steps": state.step,
-            "time_s": round(time.perf_counter() - t0, 2),
-            "world_size": info.world,
-            "val_left_out": dropped_val,
-        }
+@dataclass
+class _Run:
+    """One run's parts and progress, shared by the steps of the loop below."""
 
-    def make_row(epoch: float, parts: dict, n_parts: int, lr: float, validate: bool) -> dict:
-        keys = ("total", "hm", "off", "size", "angle")
-        sums = dist.all_sum([float(parts[k]) for k in keys] + [n_parts], info)  # mean over ranks
-        n = max(sums[-1], 1)
-        row = {
-            "epoch": epoch,
-            "step": state.step,
-            "time_s": round(time.perf_counter() - t0, 2),
-            "lr": lr,
-        }
-        row.update(
-            {("loss" if k == "total" else k): v / n for k, v in zip(keys, sums[:-1], strict=True)}
-        )
-        dist.sync_buffers(model, info)
-        if validate and val_ds is not None:
-            t_val = time.perf_counter()
-            row.update(evaluate(model, val_ds, info, cfg, max(1, per_rank * 2)))
-            row["val_s"] = round(time.perf_counter() - t_val, 2)
-        return row
+    cfg: TrainConfig
+    info: dist.DistInfo
+    out: Path
+    say: Callable[[str], None]
+    model: GRCenterNet  # the weights (``net`` wraps it under DDP)
+    net: torch.nn.Module
+    opt: torch.optim.Optimizer
+    scaler: torch.amp.GradScaler
+    state: RunState
+    train_ds: GraspTorchDataset
+    val_ds: GraspTorchDataset | None
+    sampler: torch.utils.data.DistributedSampler
+    loader: torch.utils.data.DataLoader
+    dropped_val: int = 0
+    on_eval: Callable[[dict], None] | None = None
+    t0: float = 0.0  # perf_counter at the run's start (earlier when resumed)
+    cpu0: float = 0.0  # this process's CPU seconds at start, for time_clock 'cpu'
+    stop: bool = False  # the time limit is reached
 
-    while state.epoch < cfg.epochs and not stop:
+    @property
+    def cuda(self) -> bool:
+        return self.info.device.startswith("cuda")
+
+    def fit(self) -> None:
+        """Train epochs until the last one or the time limit."""
+        self.t0 = time.perf_counter() - self.state.elapsed
+        self.cpu0 = time.process_time()
+        while self.state.epoch < self.cfg.epochs and not self.stop:
+            if not self.epoch():
+                break  # stopped by the time limit mid-epoch: evaluated and saved there
+
+    def epoch(self) -> bool:
+        """Train one epoch, evaluating and saving mid-epoch when asked and at its end; False
+        when the time limit stopped it before its end."""
+        cfg, state = self.cfg, self.state
         epoch = state.epoch
         lr = _lr_at(cfg, epoch)
-        for g in opt.param_groups:
+        for g in self.opt.param_groups:
             g["lr"] = lr
-        sampler.set_epoch(epoch)
-        train_ds.set_epoch(epoch)
-        net.train()
-        parts = {"total": 0.0, "hm": 0.0, "off": 0.0, "size": 0.0, "angle": 0.0}
+        self.sampler.set_epoch(epoch)
+        self.train_ds.set_epoch(epoch)
+        self.net.train()
+        parts: dict[str, Any] = dict.fromkeys(LOSS_KEYS, 0.0)
         n_parts = 0
         t_ep = time.perf_counter()
-        finished = True
-        for i, batch in enumerate(loader):
-            batch = {k: v.to(info.device, non_blocking=True) for k, v in batch.items()}
-            x = batch["image"]
-            if cfg.channels_last and cuda:
-                x = x.contiguous(memory_format=torch.channels_last)
-            with torch.autocast("cuda", enabled=cfg.amp and cuda):
-                outputs = net(x)
-            loss, p = total_loss(outputs, batch, cfg.loss)
-            if not torch.isfinite(loss):
-                raise DataError(
-                    f"loss is {loss.item()} at epoch {epoch + 1} step {i + 1}; "
-                    "lower --lr or check the grasps (zero or huge sizes?)"
-                )
-            opt.zero_grad(set_to_none=True)
-            scaler.scale(loss).backward()
-            scaler.step(opt)
-            scaler.update()
-            state.step += 1
-            parts["total"] += loss.detach()
+        steps = len(self.loader)
+        for i, batch in enumerate(self.loader):
+            loss, p = self.step(batch, f"epoch {epoch + 1} step {i + 1}")
+            parts["total"] += loss
             for k, v in p.items():
                 parts[k] += v
             n_parts += 1
             if cfg.log_every and (i + 1) % cfg.log_every == 0:
                 rate = (i + 1) * cfg.batch_size / (time.perf_counter() - t_ep)
-                say(
-                    f"  epoch {epoch + 1} step {i + 1}/{steps_per_epoch} "
+                self.say(
+                    f"  epoch {epoch + 1} step {i + 1}/{steps} "
                     f"loss {float(parts['total']) / n_parts:.4f} ({rate:.1f} img/s)"
                 )
             if cfg.time_limit_min is not None:
-                spent = (
-                    time.process_time() - cpu0
-                    if cfg.time_clock == "cpu"
-                    else time.perf_counter() - t0
-                )
-                late = spent > 60 * cfg.time_limit_min
-                stop = dist.all_sum([float(late)], info)[0] > 0
-            last = i + 1 == steps_per_epoch
+                self.stop = self.late()
+            last = i + 1 == steps
             mid = bool(cfg.val_every_steps) and state.step % cfg.val_every_steps == 0
-            if (mid or stop) and not last:
-                frac = round(epoch + (i + 1) / steps_per_epoch, 3)
-                save(record(make_row(frac, parts, n_parts, lr, True)))
-                net.train()
-            if stop and not last:
-                finished = False
-                break
-        if not finished:
-            break  # stopped by the time limit mid-epoch: evaluated and saved above
+            if (mid or self.stop) and not last:
+                frac = round(epoch + (i + 1) / steps, 3)
+                self.save(self.record(self.row(frac, parts, n_parts, lr, True)))
+                self.net.train()
+            if self.stop and not last:
+                return False
         state.epoch += 1
-        do_val = state.epoch % cfg.val_every == 0 or state.epoch == cfg.epochs or stop
-        final = state.epoch == cfg.epochs or stop
-        save(
-            record(make_row(state.epoch, parts, n_parts, lr, do_val)),
-            checkpoints=do_val or val_ds is None or final,
+        do_val = state.epoch % cfg.val_every == 0 or state.epoch == cfg.epochs or self.stop
+        final = state.epoch == cfg.epochs or self.stop
+        self.save(
+            self.record(self.row(state.epoch, parts, n_parts, lr, do_val)),
+            checkpoints=do_val or self.val_ds is None or final,
         )
-    if info.enabled:
-        log(
-            f"rank {info.rank}/{info.world}: weights {weights_digest(model)} "
-            f"best_acc {state.best_acc:.6f} epochs {state.epoch} steps {state.step}"
+        return True
+
+    def step(self, batch: dict, where: str) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """One optimizer step on ``batch``; the (detached) loss and its parts."""
+        batch = {k: v.to(self.info.device, non_blocking=True) for k, v in batch.items()}
+        x = batch["image"]
+        if self.cfg.channels_last and self.cuda:
+            x = x.contiguous(memory_format=torch.channels_last)
+        with torch.autocast("cuda", enabled=self.cfg.amp and self.cuda):
+            outputs = self.net(x)
+        loss, p = total_loss(outputs, batch, self.cfg.loss)
+        if not torch.isfinite(loss):
+            raise DataError(
+                f"loss is {loss.item()} at {where}; "
+                "lower --lr or check the grasps (zero or huge sizes?)"
+            )
+        self.opt.zero_grad(set_to_none=True)
+        self.scaler.scale(loss).backward()
+        self.scaler.step(self.opt)
+        self.scaler.update()
+        self.state.step += 1
+        return loss.detach(), p
+
+    def late(self) -> bool:
+        """Whether any rank has spent the time limit (a collective: every rank calls it)."""
+        if self.cfg.time_clock == "cpu":
+            spent = time.process_time() - self.cpu0
+        else:
+            spent = time.perf_counter() - self.t0
+        late = spent > 60 * self.cfg.time_limit_min
+        return dist.all_sum([float(late)], self.info)[0] > 0
+
+    def row(self, epoch: float, parts: dict, n_parts: int, lr: float, validate: bool) -> dict:
+        """A log row: the mean loss parts over ranks and, when ``validate``, the accuracy."""
+        sums = dist.all_sum([float(parts[k]) for k in LOSS_KEYS] + [n_parts], self.info)
+        n = max(sums[-1], 1)
+        row: dict[str, Any] = {
+            "epoch": epoch,
+            "step": self.state.step,
+            "time_s": round(time.perf_counter() - self.t0, 2),
+            "lr": lr,
+        }
+        row.update(
+            {
+                ("loss" if k == "total" else k): v / n
+                for k, v in zip(LOSS_KEYS, sums[:-1], strict=True)
+            }
         )
-    dist.barrier(info)
-    return summary()
+        dist.sync_buffers(self.model, self.info)
+        if validate and self.val_ds is not None:
+            t_val = time.perf_counter()
+            batch = max(1, self.cfg.batch_size // self.info.world * 2)
+            row.update(evaluate(self.model, self.val_ds, self.info, self.cfg, batch))
+            row["val_s"] = round(time.perf_counter() - t_val, 2)
+        return row
 
+    def record(self, row: dict) -> bool:
+        """Add an evaluation row to the history and the best; True when it is a new best."""
+        state = self.state
+        improved = "val_acc" in row and row["val_acc"] > state.best_acc
+        if improved:
+            state.best_acc, state.best_epoch = row["val_acc"], row["epoch"]
+        row["best_acc"] = state.best_acc if "val_acc" in row else None
+        state.history.append(row)
+        self.say(row_line(row, self.cfg.epochs))
+        if self.on_eval is not None and self.info.main:
+            self.on_eval(row)
+        return improved
 
-def _progress(say, what: str) -> Callable[[int, int], None]:
-    t = [time.perf_counter()]
+    def save(self, best: bool, checkpoints: bool = True) -> None:
+        """Rank 0: the logs always; last.pt (and best.pt when ``best``, or every time without
+        validation) when ``checkpoints``."""
+        if not self.info.main:
+            return
+        if checkpoints:
+            self.state.elapsed = time.perf_counter() - self.t0
+            run = asdict(self.state)
+            save_run(
+                self.out,
+                self.cfg,
+                self.model,
+                run,
+                self.opt,
+                self.scaler,
+                best=best or self.val_ds is None,
+            )
+        write_logs(self.out, self.state.history, self.cfg, self.summary())
 
-    def show(i: int, n: int) -> None:
-        if i == n or time.perf_counter() - t[0] > 10:
-            say(f"  {what}: {i}/{n}")
-            t[0] = time.perf_counter()
-
-    return show
-
-
-def _announce(say, row: dict, cfg: TrainConfig) -> None:
-    msg = (
-        f"epoch {row['epoch']}/{cfg.epochs} step {row['step']} {row['time_s']:.0f}s "
-        f"loss {row['loss']:.4f} (hm {row['hm']:.3f} off {row['off']:.3f} "
-        f"size {row['size']:.3f} angle {row['angle']:.3f})"
-    )
-    if "val_acc" in row:
-        msg += (
-            f" val acc {100 * row['val_acc']:.1f}% strict {100 * row['val_acc_strict']:.1f}%"
-            f" best {100 * row['best_acc']:.1f}%"
-        )
-    say(msg)
+    def summary(self) -> dict:
+        """The run's summary, as written to log.json and returned by :func:`train`."""
+        state = self.state
+        return {
+            "best_acc": state.best_acc if self.val_ds else None,
+            "best_epoch": state.best_epoch,
+            "epochs": state.epoch,
+            "steps": state.step,
+            "time_s": round(time.perf_counter() - self.t0, 2),
+            "world_size": self.info.world,
+            "val_left_out": self.dropped_val,
+        }

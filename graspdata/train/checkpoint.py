@@ -1,0 +1,140 @@
+"""Checkpoint files, the one place that reads and writes them: a run's ``last.pt`` (weights,
+optimizer and scaler state, run progress) and ``best.pt`` (the same less the optimizer and
+scaler: it is for inference). Anything that is not a graspdata checkpoint is refused with a
+clear error naming the file."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ..errors import DataError, UsageError
+from ..outputs import atomic_write_bytes
+from .model import STRIDE, GRCenterNet, ModelConfig, check_input_size, load_model_state
+from .presets import TrainConfig
+
+CKPT_FORMAT = "graspdata-grcenternet/1"
+
+
+def save_checkpoint(path: Path, ckpt: dict) -> None:
+    buf = io.BytesIO()
+    torch.save(ckpt, buf)
+    atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def load_checkpoint(path: Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{path}: no such checkpoint file")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises many types for a file that is not a checkpoint
+        raise DataError(f"not a torch checkpoint ({type(e).__name__}: {e})", path) from e
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CKPT_FORMAT:
+        raise DataError(
+            f"not a graspdata G-RCenterNet checkpoint (expected format {CKPT_FORMAT!r}; a bare "
+            "backbone state dict goes to `train --backbone-weights`)",
+            path,
+        )
+    _check_fields(ckpt, path)
+    return ckpt
+
+
+def _check_fields(ckpt: dict, path: Path) -> None:
+    """The fields prediction uses, with their types: a crafted or damaged file is a DataError."""
+    for key, kind in (("model_config", dict), ("state_dict", dict), ("input_size", int)):
+        v = ckpt.get(key)
+        if not isinstance(v, kind) or isinstance(v, bool):
+            raise DataError(f"checkpoint field {key!r} is missing or not a {kind.__name__}", path)
+    try:
+        check_input_size(ckpt["input_size"])
+    except ValueError as e:
+        raise DataError(f"checkpoint {e}", path) from None
+    bad = [k for k, v in ckpt["state_dict"].items() if not isinstance(v, torch.Tensor)]
+    if bad:
+        raise DataError(f"checkpoint weight {str(bad[0])!r} is not a tensor", path)
+
+
+def checkpoint_config(ckpt: dict, source: str | Path) -> ModelConfig:
+    """The architecture a checkpoint names (DataError when it names none)."""
+    try:
+        return ModelConfig.from_dict(ckpt["model_config"])
+    except (KeyError, TypeError, ValueError, UsageError) as e:
+        raise DataError(f"checkpoint has no valid model config ({e})", source) from e
+
+
+def model_from_checkpoint(ckpt: dict, source: str | Path, device: str = "cpu") -> GRCenterNet:
+    """Build the architecture the checkpoint names and load its weights into it."""
+    config = checkpoint_config(ckpt, source)
+    try:
+        model = GRCenterNet(config)
+    except (TypeError, ValueError, UsageError) as e:
+        raise DataError(f"checkpoint has no valid model config ({e})", source) from e
+    load_model_state(model, ckpt["state_dict"], str(source))
+    return model.to(device).eval()
+
+
+def init_from_checkpoint(model: GRCenterNet, path: Path) -> None:
+    """Start ``model`` from all the weights (heads included) of a graspdata checkpoint of the
+    same architecture; DataError listing what differs otherwise. Input size may differ."""
+    ckpt = load_checkpoint(path)
+    other = checkpoint_config(ckpt, path)
+    if other != model.config:
+        a, b = other.to_dict(), model.config.to_dict()
+        diff = ", ".join(f"{k} {a[k]} (this run: {b[k]})" for k in a if a[k] != b[k])
+        raise DataError(f"cannot start from this checkpoint, another architecture: {diff}", path)
+    load_model_state(model, ckpt["state_dict"], str(path))
+
+
+def save_run(
+    out: Path,
+    cfg: TrainConfig,
+    model: GRCenterNet,
+    run: dict[str, Any],
+    opt: torch.optim.Optimizer,
+    scaler: torch.amp.GradScaler,
+    best: bool,
+) -> None:
+    """Write ``out/last.pt`` and, when ``best``, ``out/best.pt``; ``run`` is the run's progress
+    (epoch, step, best accuracy, elapsed seconds, history) that ``--resume`` continues from."""
+    ck: dict[str, Any] = {
+        "format": CKPT_FORMAT,
+        "model_config": cfg.model.to_dict(),
+        "train_config": cfg.to_dict(),
+        "input_size": cfg.input_size,
+        "stride": STRIDE,
+        "state_dict": model.state_dict(),
+        "run": run,
+    }
+    if best:
+        save_checkpoint(out / "best.pt", ck)
+    ck["optimizer"] = opt.state_dict()
+    ck["scaler"] = scaler.state_dict() if scaler.is_enabled() else {}
+    save_checkpoint(out / "last.pt", ck)
+
+
+def resume_run(
+    path: Path,
+    cfg: TrainConfig,
+    model: GRCenterNet,
+    opt: torch.optim.Optimizer,
+    scaler: torch.amp.GradScaler,
+) -> dict[str, Any]:
+    """Load a ``last.pt``'s weights, optimizer and scaler state into ``model``, ``opt`` and
+    ``scaler``; returns its run progress. UsageError when it was trained as another
+    architecture or at another input size than ``cfg`` asks for."""
+    ck = load_checkpoint(path)
+    if ModelConfig.from_dict(ck["model_config"]) != cfg.model or ck["input_size"] != cfg.input_size:
+        raise UsageError(
+            f"--resume: {path} was trained as {ck['model_config']} at "
+            f"{ck['input_size']} px; this command asks for {cfg.model.to_dict()} at "
+            f"{cfg.input_size} px"
+        )
+    load_model_state(model, ck["state_dict"], str(path))
+    opt.load_state_dict(ck["optimizer"])
+    if ck.get("scaler"):
+        scaler.load_state_dict(ck["scaler"])
+    return ck["run"]

@@ -1,0 +1,58 @@
+"""Validation during training: the rectangle metric over the whole validation set, each rank
+scoring its share and the counts summed over ranks."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import torch
+
+from .. import metrics
+from . import dist
+from .data import GraspTorchDataset, Letterbox, to_tensor
+from .model import GRCenterNet
+from .predict import predict_batches
+from .presets import TrainConfig
+
+STRICT = {"iou_threshold": 0.5, "angle_threshold": math.radians(15)}
+
+
+def evaluate(
+    model: GRCenterNet,
+    ds: GraspTorchDataset,
+    info: dist.DistInfo,
+    cfg: TrainConfig,
+    batch: int,
+) -> dict:
+    """Rectangle-metric accuracy (top-1, IoU > 0.25, ≤ 30°) and the strict one (IoU > 0.5,
+    ≤ 15°) over the whole validation set; each rank scores its share, the counts are summed."""
+    mine = list(range(info.rank, len(ds), info.world))
+    cuda = info.device.startswith("cuda")
+    preds = predict_batches(
+        model,
+        _batches(ds, mine, batch),
+        k=1,
+        device=info.device,
+        channels_last=cfg.channels_last and cuda,
+        amp=cfg.amp and cuda,
+    )
+    gt = {ds.samples[j].id: ds.samples[j].grasps for j in mine}
+    rep = metrics.score(gt, preds, iou_mode=cfg.iou_mode)
+    strict = metrics.score(gt, preds, iou_mode=cfg.iou_mode, **STRICT)
+    ok, ok_strict, n = dist.all_sum([rep.n_correct, strict.n_correct, rep.images], info)
+    return {"val_acc": ok / n, "val_acc_strict": ok_strict / n, "val_images": int(n)}
+
+
+def _batches(
+    ds: GraspTorchDataset, idx: list[int], batch: int
+) -> Iterator[tuple[list[str], torch.Tensor, list[Letterbox]]]:
+    """The letterboxed samples ``idx`` of ``ds`` in batches: (ids, images, letterboxes)."""
+    for i in range(0, len(idx), batch):
+        chunk = idx[i : i + batch]
+        items = [ds.letterbox(j) for j in chunk]
+        yield (
+            [ds.samples[j].id for j in chunk],
+            torch.stack([to_tensor(im, d) for im, d, _ in items]),
+            [lb for _, _, lb in items],
+        )
