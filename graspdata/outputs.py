@@ -15,7 +15,7 @@ from .errors import DataError, UsageError
 try:
     import fcntl
 except ImportError:  # Windows
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]
 
 
 def _umask() -> int:

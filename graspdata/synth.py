@@ -318,7 +318,8 @@ def make_scene(
     rows = np.concatenate(grasp_rows)
     owner = np.concatenate(owners)
     kinds = np.array([o.kind for o in placed], dtype=object)[owner - 1]
-    grasps = GraspSet.from_params(*rows[:, :5].T, label=rows[:, 5] > 0, name=kinds)
+    x, y, gw, gh, theta = rows[:, :5].T
+    grasps = GraspSet.from_params(x, y, gw, gh, theta, label=rows[:, 5] > 0, name=kinds)
     dep = _depth(rng, w, h, labels, placed) if depth else None
     return Scene(image, dep, labels, grasps, owner, placed)
 
@@ -408,14 +409,17 @@ def synth_dataset(
         img = folder / f"{sid}.png"
         atomic_write_bytes(img, encode_png(sc.image, png_level))
         dpath = mpath = None
+        if depth or clouds:
+            assert sc.depth is not None  # make_scene makes it when asked
+            dm = sc.depth
         if depth:
             dpath = folder / f"{sid}d.tiff"
-            atomic_write_bytes(dpath, encode_tiff_float(sc.depth))
+            atomic_write_bytes(dpath, encode_tiff_float(dm))
         if masks:
             mpath = folder / f"{sid}_mask.png"
             atomic_write_bytes(mpath, encode_png(sc.labels, png_level))
         if clouds:
-            atomic_write_bytes(folder / f"{sid}.txt", scene_cloud(sc.depth, sc.image))
+            atomic_write_bytes(folder / f"{sid}.txt", scene_cloud(dm, sc.image))
         meta = {"synth": {"seed": seed, "index": i, "objects": [o.kind for o in sc.objects]}}
         ds.samples.append(Sample(sid, sc.grasps, img, dpath, mpath, None, sc.size, meta))
         if progress is not None:

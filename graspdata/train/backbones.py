@@ -67,7 +67,7 @@ class Bottleneck(nn.Module):
         return self.relu(out + idt)
 
 
-_RESNET = {
+_RESNET: dict[str, tuple[type[BasicBlock] | type[Bottleneck], tuple[int, ...]]] = {
     "resnet18": (BasicBlock, (2, 2, 2, 2)),
     "resnet34": (BasicBlock, (3, 4, 6, 3)),
     "resnet50": (Bottleneck, (3, 4, 6, 3)),
@@ -95,7 +95,9 @@ class ResNet(nn.Module):
         self.out_channels = 512 * block.expansion
         _init(self)
 
-    def _make_layer(self, block, planes: int, blocks: int, stride: int) -> nn.Sequential:
+    def _make_layer(
+        self, block: type[BasicBlock] | type[Bottleneck], planes: int, blocks: int, stride: int
+    ) -> nn.Sequential:
         down = None
         if stride != 1 or self.inplanes != planes * block.expansion:
             down = nn.Sequential(
@@ -183,6 +185,9 @@ class MobileNetV2(nn.Module):
         return self.body(self.stem(x))
 
 
+Backbone = ResNet | MobileNetV2
+
+
 def _init(m: nn.Module) -> None:
     for mod in m.modules():
         if isinstance(mod, nn.Conv2d):
@@ -192,7 +197,7 @@ def _init(m: nn.Module) -> None:
             nn.init.zeros_(mod.bias)
 
 
-def build_backbone(name: str, in_channels: int = 3) -> nn.Module:
+def build_backbone(name: str, in_channels: int = 3) -> Backbone:
     if name in _RESNET:
         return ResNet(name, in_channels)
     if name == "mobilenet_v2":
@@ -200,7 +205,7 @@ def build_backbone(name: str, in_channels: int = 3) -> nn.Module:
     raise UsageError(f"unknown backbone {name!r}; known: {', '.join(BACKBONES)}")
 
 
-def load_backbone_weights(backbone: nn.Module, path: Path) -> None:
+def load_backbone_weights(backbone: Backbone, path: Path) -> None:
     """Load a torchvision-style state dict with strict key and shape matching.
 
     Every backbone key must be present with the same shape; ``num_batches_tracked`` may be

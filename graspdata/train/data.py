@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -155,7 +156,9 @@ def load_frame(
         if depth is None:
             raise DataError(f"sample {sid!r} has no depth file ({channels} input needs one)", where)
         d = read_depth(depth)
-    (h, w), src = (img if img is not None else d).shape[:2], image if img is not None else depth
+    frame, src = (img, image) if img is not None else (d, depth)
+    assert frame is not None  # every channels choice reads the image, the depth or both
+    h, w = frame.shape[:2]
     if expect is not None and tuple(expect) != (w, h):
         raise DataError(f"image is {w}×{h} but the annotation says {expect[0]}×{expect[1]}", src)
     if img is not None and d is not None and d.shape != (h, w):
@@ -246,7 +249,7 @@ class GraspTorchDataset(torch.utils.data.Dataset):
                 )
         out = self.size // self.targets.stride
         t = build_targets(g, (out, out), self.targets)
-        item = {k: torch.from_numpy(v) for k, v in t.items()}
+        item: dict[str, torch.Tensor | int] = {k: torch.from_numpy(v) for k, v in t.items()}
         item["image"] = to_tensor(img, depth)
         item["index"] = i
         return item
@@ -260,7 +263,7 @@ class GraspAugment:
     def __init__(self, pipeline: str | None = None):
         from ..augment import GraspAugmenter, load_pipeline
 
-        self.augmenter = GraspAugmenter(None if pipeline is None else load_pipeline(pipeline))
+        self.augmenter = GraspAugmenter(None if pipeline is None else load_pipeline(Path(pipeline)))
 
     def __call__(
         self, img: np.ndarray, g: GraspSet, seed: int, depth: np.ndarray | None = None

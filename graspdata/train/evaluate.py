@@ -15,7 +15,7 @@ from .model import GRCenterNet
 from .predict import predict_batches
 from .presets import TrainConfig
 
-STRICT = {"iou_threshold": 0.5, "angle_threshold": math.radians(15)}
+STRICT_IOU, STRICT_ANGLE = 0.5, math.radians(15)  # the strict accuracy's thresholds
 
 
 def evaluate(
@@ -39,7 +39,9 @@ def evaluate(
     )
     gt = {ds.samples[j].id: ds.samples[j].grasps for j in mine}
     rep = metrics.score(gt, preds, iou_mode=cfg.iou_mode)
-    strict = metrics.score(gt, preds, iou_mode=cfg.iou_mode, **STRICT)
+    strict = metrics.score(
+        gt, preds, iou_mode=cfg.iou_mode, iou_threshold=STRICT_IOU, angle_threshold=STRICT_ANGLE
+    )
     ok, ok_strict, n = dist.all_sum([rep.n_correct, strict.n_correct, rep.images], info)
     return {"val_acc": ok / n, "val_acc_strict": ok_strict / n, "val_images": int(n)}
 

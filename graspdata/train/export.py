@@ -114,7 +114,7 @@ def _export(model: torch.nn.Module, x: torch.Tensor, buf: io.BytesIO, opset: int
     torch.onnx.export(
         _Outputs(model),
         (x,),
-        buf,
+        buf,  # type: ignore[arg-type]  # torch.onnx.export writes to a file object too (its docs)
         input_names=["input"],
         output_names=list(OUTPUTS),
         dynamic_axes={"input": {0: "batch"}, **{k: {0: "batch"} for k in OUTPUTS}},

@@ -23,13 +23,13 @@ def angle_channels(encoding: str) -> int:
 
 class Head(nn.Sequential):
     def __init__(self, cin: int, cout: int, mid: int = 64, bias: float = 0.0):
-        super().__init__(
-            nn.Conv2d(cin, mid, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(mid, cout, 1)
-        )
-        nn.init.kaiming_normal_(self[0].weight, mode="fan_out", nonlinearity="relu")
-        nn.init.zeros_(self[0].bias)
-        nn.init.normal_(self[2].weight, std=0.001)
-        nn.init.constant_(self[2].bias, bias)
+        first, last = nn.Conv2d(cin, mid, 3, 1, 1), nn.Conv2d(mid, cout, 1)
+        super().__init__(first, nn.ReLU(inplace=True), last)
+        assert first.bias is not None and last.bias is not None  # Conv2d's default bias=True
+        nn.init.kaiming_normal_(first.weight, mode="fan_out", nonlinearity="relu")
+        nn.init.zeros_(first.bias)
+        nn.init.normal_(last.weight, std=0.001)
+        nn.init.constant_(last.bias, bias)
 
 
 class Heads(nn.Module):

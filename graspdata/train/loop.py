@@ -185,7 +185,7 @@ def _start(
         )
 
     train_ds, val_ds = _datasets(train_samples, val_samples, cfg, say)
-    sampler = torch.utils.data.DistributedSampler(
+    sampler: torch.utils.data.DistributedSampler = torch.utils.data.DistributedSampler(
         train_ds, num_replicas=info.world, rank=info.rank, shuffle=True, seed=cfg.seed
     )
     loader = torch.utils.data.DataLoader(
@@ -245,7 +245,7 @@ def _model(cfg: TrainConfig, info: dist.DistInfo, resume: bool) -> GRCenterNet:
         init_from_checkpoint(model, Path(cfg.init))
     model.to(info.device)
     if cfg.channels_last and info.device.startswith("cuda"):
-        model = model.to(memory_format=torch.channels_last)
+        model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     return model
 
 
@@ -340,9 +340,10 @@ class _Run:
                     f"loss {float(parts['total']) / n_parts:.4f} ({rate:.1f} img/s)"
                 )
             if cfg.time_limit_min is not None:
-                self.stop = self.late()
+                self.stop = self.late(cfg.time_limit_min)
             last = i + 1 == steps
-            mid = bool(cfg.val_every_steps) and state.step % cfg.val_every_steps == 0
+            every = cfg.val_every_steps
+            mid = bool(every and state.step % every == 0)
             if (mid or self.stop) and not last:
                 frac = round(epoch + (i + 1) / steps, 3)
                 self.save(self.record(self.row(frac, parts, n_parts, lr, True)))
@@ -379,13 +380,14 @@ class _Run:
         self.state.step += 1
         return loss.detach(), p
 
-    def late(self) -> bool:
-        """Whether any rank has spent the time limit (a collective: every rank calls it)."""
+    def late(self, limit_min: float) -> bool:
+        """Whether any rank has spent ``limit_min`` minutes (a collective: every rank calls
+        it)."""
         if self.cfg.time_clock == "cpu":
             spent = time.process_time() - self.cpu0
         else:
             spent = time.perf_counter() - self.t0
-        late = spent > 60 * self.cfg.time_limit_min
+        late = spent > 60 * limit_min
         return dist.all_sum([float(late)], self.info)[0] > 0
 
     def row(self, epoch: float, parts: dict, n_parts: int, lr: float, validate: bool) -> dict:

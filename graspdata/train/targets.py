@@ -93,7 +93,7 @@ def build_targets(grasps: GraspSet, out_size: tuple[int, int], cfg: TargetConfig
     hm = np.zeros((Ho, Wo), np.float32)
     draw_gaussians(hm, ix[sel], iy[sel], radius.astype(np.int64))
     a = 1 if cfg.angle_encoding == "theta" else 2
-    t = {
+    t: dict[str, np.ndarray] = {
         "hm": hm[None],
         "ind": np.zeros(K, np.int64),
         "mask": np.zeros(K, np.float32),
