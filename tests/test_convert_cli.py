@@ -8,9 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
-
-from graspdata.cli import main
+from conftest import run, tree
 
 # Two rectangles, the second with a NaN corner: 1 read, 1 skipped.
 CPOS = "10 10\n30 10\n30 20\n10 20\nNaN NaN\n40 40\n40 50\nNaN NaN\n"
@@ -20,16 +18,6 @@ def _cornell(root: Path) -> Path:
     root.mkdir(parents=True, exist_ok=True)
     (root / "pcd0100cpos.txt").write_text(CPOS)
     return root
-
-
-def run(*args: str):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def _tree(root: Path) -> dict[str, bytes]:
-    return {
-        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
-    }
 
 
 def test_convert_reports_counts_and_skips(tmp_path):
@@ -51,11 +39,11 @@ def test_convert_reports_counts_and_skips(tmp_path):
 
 def test_strict_turns_a_skip_into_failure_and_writes_nothing(tmp_path):
     src = _cornell(tmp_path / "src")
-    before = _tree(src)
+    before = tree(src)
     r = run("convert", src, tmp_path / "out", "--to", "csv", "--strict")
     assert r.exit_code == 1
     assert not (tmp_path / "out").exists()
-    assert _tree(src) == before
+    assert tree(src) == before
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]  # no staging left
 
 
@@ -97,7 +85,7 @@ def test_failed_write_leaves_dst_as_it_was(tmp_path, monkeypatch):
     monkeypatch.setattr(converters, "write", broken)
     r = run("convert", src, dst, "--to", "cornell", "--overwrite")
     assert r.exit_code == 1 and "disk on fire" in r.output
-    assert _tree(dst) == {"old.txt": b"old"}
+    assert tree(dst) == {"old.txt": b"old"}
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import write_png
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -267,12 +268,6 @@ def test_degenerate_quads_skipped(tmp_path):
 # -- finding files and pairing them --------------------------------------------------------
 
 
-def _png(path: Path, w=32, h=24, channels=3) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    img = np.zeros((h, w, channels), np.uint8) if channels > 1 else np.zeros((h, w), np.uint8)
-    assert cv2.imwrite(str(path), img)
-
-
 def test_find_layouts(tmp_path):
     for rel in [
         "01/pcd0100cpos.txt",
@@ -310,7 +305,7 @@ def test_pairing_images_depth_and_negatives(tmp_path):
     d.mkdir()
     (d / "pcd0300cpos.txt").write_text(SQUARE)
     (d / "pcd0300cneg.txt").write_text("10 10\n14 10\n14 12\n10 12\n" + SQUARE)
-    _png(d / "pcd0300r.png", 32, 24)
+    write_png(d / "pcd0300r.png", 32, 24)
     cv2.imwrite(str(d / "pcd0300d.tiff"), np.zeros((24, 32), np.float32))
     (s,), skips = cornell.read_file(d / "pcd0300cpos.txt", tmp_path)
     assert not skips
@@ -330,14 +325,14 @@ def test_negatives_only_sample(tmp_path):
 
 def test_ivalab_and_ocid_pairing(tmp_path):
     (tmp_path / "pcd0100r_annotations.txt").write_text(SQUARE)
-    _png(tmp_path / "pcd0100r.png", 40, 30)
+    write_png(tmp_path / "pcd0100r.png", 40, 30)
     (s,), _ = cornell.read_file(tmp_path / "pcd0100r_annotations.txt")
     assert (s.id, s.image, s.size) == ("pcd0100", tmp_path / "pcd0100r.png", (40, 30))
     seq = tmp_path / "seq"
     (seq / "Annotations").mkdir(parents=True)
     (seq / "Annotations/res_7.txt").write_text(SQUARE)
-    _png(seq / "rgb/res_7.png", 64, 48)
-    _png(seq / "depth/res_7.png", 64, 48, channels=1)
+    write_png(seq / "rgb/res_7.png", 64, 48)
+    write_png(seq / "depth/res_7.png", 64, 48, channels=1)
     (s,), _ = cornell.read_file(seq / "Annotations/res_7.txt")
     assert (s.id, s.image, s.depth) == ("res_7", seq / "rgb/res_7.png", seq / "depth/res_7.png")
     assert s.size == (64, 48) and s.grasps.label.all()
@@ -487,7 +482,7 @@ def test_write_read_round_trip_files(quads, labels):
 
 def test_keep_naming_images_and_subfolders(tmp_path):
     src = tmp_path / "src"
-    _png(src / "a.png", 16, 12)
+    write_png(src / "a.png", 16, 12)
     cv2.imwrite(str(src / "a_depth.tiff"), np.ones((12, 16), np.float32))
     s1 = Sample("scene/pcd0001", _grasps([Q1]), image=src / "a.png", depth=src / "a_depth.tiff")
     s2 = Sample("b", _grasps([Q2], [False]))

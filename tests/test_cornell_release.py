@@ -15,20 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from conftest import run_cli
 
 from graspdata import converters
-from graspdata.cli import main
 
 NAN_FILE, NAN_LINE = "pcd0165cpos.txt", 9  # its 3rd rectangle: "NaN NaN" at lines 9 and 12
 EMPTY = "pcd0154cneg.txt"
-
-
-def cli(*args) -> tuple[int, str]:
-    r = CliRunner().invoke(main, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    return r.exit_code, r.output
 
 
 def rectangles(path: Path) -> list[list[tuple[float, float]]]:
@@ -57,7 +49,7 @@ def counts(release) -> dict:
 
 
 def test_stats(release, counts):
-    code, out = cli("stats", release, "--json")
+    code, out = run_cli("stats", release, "--json")
     assert code == 0, out
     st = json.loads(out)
     assert (st["samples"], st["positives"], st["negatives"]) == (
@@ -69,7 +61,7 @@ def test_stats(release, counts):
 
 
 def test_validate_reports_the_empty_file_as_information(release):
-    code, out = cli("validate", release, "--json")
+    code, out = run_cli("validate", release, "--json")
     doc = json.loads(out)
     info = [p for p in doc["problems"] if p["level"] == "info"]
     assert [(Path(p["file"]).name, p["code"]) for p in info] == [(EMPTY, "empty-file")]
@@ -80,14 +72,14 @@ def test_validate_reports_the_empty_file_as_information(release):
     assert [(Path(p["file"]).name, p["line"], p["level"]) for p in skipped] == [
         (NAN_FILE, NAN_LINE, "warning")
     ]
-    code, _ = cli("validate", release, "--fail-on", "warning")
+    code, _ = run_cli("validate", release, "--fail-on", "warning")
     assert code == 1
 
 
 def test_original_style_reproduces_every_file(release, tmp_path):
     out = tmp_path / "orig"
     args = ["--to", "cornell", "--cornell-style", "original", "--images", "none"]
-    code, msg = cli("convert", release, out, *args)
+    code, msg = run_cli("convert", release, out, *args)
     assert code == 0, msg
     names = sorted(f.name for f in release.glob("*.txt"))
     assert sorted(f.name for f in out.glob("*.txt")) == names and len(names) == 100
@@ -108,7 +100,7 @@ def _params(s) -> np.ndarray:
 @pytest.mark.parametrize("fmt", ["cornell", "labelimg2", "rolabelimg", "jacquard", "csv"])
 def test_convert_to_every_format_and_back(release, counts, tmp_path, fmt):
     mid, back = tmp_path / fmt, tmp_path / "back"
-    code, out = cli("convert", release, mid, "--to", fmt, "--images", "link", "--json")
+    code, out = run_cli("convert", release, mid, "--to", fmt, "--images", "link", "--json")
     assert code == 0, out
     rep = json.loads(out)
     keeps_negatives = fmt in ("cornell", "csv")
@@ -119,7 +111,7 @@ def test_convert_to_every_format_and_back(release, counts, tmp_path, fmt):
     assert {Path(k["file"]).name for k in neg_skips} == (
         set() if keeps_negatives else {n for n, r in counts["neg"].items() if r}
     )
-    code, out = cli("convert", mid, back, "--to", "cornell", "--images", "none")
+    code, out = run_cli("convert", mid, back, "--to", "cornell", "--images", "none")
     assert code == 0, out
     src = converters.read(release, "cornell").by_id()
     got = converters.read(back, "cornell").by_id()
@@ -152,7 +144,7 @@ def test_score_predictions_built_from_the_files(release, counts, tmp_path):
             wrong.append(sid)
     pf = tmp_path / "preds.json"
     pf.write_text(json.dumps({"predictions": preds}))
-    code, out = cli("score", pf, "--gt", release, "--json")
+    code, out = run_cli("score", pf, "--gt", release, "--json")
     assert code == 0, out
     doc = json.loads(out[out.index("{") :])
     assert (doc["images"], doc["correct"], doc["accuracy"]) == (50, 40, 0.8)
@@ -160,14 +152,14 @@ def test_score_predictions_built_from_the_files(release, counts, tmp_path):
 
 
 def test_draw_every_sample(release, tmp_path):
-    code, out = cli("draw", release, "--out", tmp_path / "d")
+    code, out = run_cli("draw", release, "--out", tmp_path / "d")
     assert code == 0, out
     names = {p.name for p in (tmp_path / "d").iterdir()}
     assert names == {f"pcd{i:04d}.png" for i in range(150, 200)} | {"contact_sheet.png"}
 
 
 def test_augment_the_folder(release, tmp_path):
-    code, out = cli("augment", release, tmp_path / "aug", "--json")
+    code, out = run_cli("augment", release, tmp_path / "aug", "--json")
     assert code == 0, out
     rep = json.loads(out[out.index("{") :])
     assert (rep["samples_in"], rep["samples_out"], rep["read_skipped"]) == (50, 50, 1)
@@ -180,7 +172,7 @@ def test_train_smoke_reads_the_folder(release, counts, tmp_path):
     pytest.importorskip("torch", reason="train needs torch")
     run = tmp_path / "run"
     args = ["train", release, "--out", run, "--preset", "smoke", "--epochs", "1"]
-    code, out = cli(*args, "--input-size", "64", "--batch", "20", "--threads", "1", "--json")
+    code, out = run_cli(*args, "--input-size", "64", "--batch", "20", "--threads", "1", "--json")
     assert code == 0, out
     assert f"50 samples, {counts['positives'] + counts['negatives']} grasps" in out
     log = json.loads((run / "log.json").read_text())

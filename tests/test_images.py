@@ -11,10 +11,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from conftest import run
 
 from graspdata import converters
-from graspdata.cli import main
 from graspdata.converters import cornell, jacquard, voc_xml
 from graspdata.converters import csv as gcsv
 from graspdata.converters.base import ReadOptions
@@ -31,10 +30,6 @@ XML = """<annotation>
   </object>
 </annotation>
 """
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def png(path: Path, w: int = 8, h: int = 6) -> Path:

@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 import shapely
+from conftest import gs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -354,11 +355,6 @@ def test_raster_matches_brute_force_point_test():
 
 
 # -- scoring -------------------------------------------------------------------------------------
-def gs(*rows, label=None, score=None) -> GraspSet:
-    p = np.array(rows, dtype=float).reshape(-1, 5)
-    return GraspSet.from_params(*p.T, label=label, score=score)
-
-
 def test_score_top1_topk_missing_and_negatives():
     gt = {
         "a": gs((10, 10, 20, 10, 0), (100, 100, 20, 10, 0)),

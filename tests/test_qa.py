@@ -7,10 +7,10 @@ import json
 import math
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import write_png
 
 from graspdata.cli import main
 from graspdata.qa import non_rectangularity, quad_area
@@ -21,10 +21,6 @@ RUN = CliRunner().invoke
 
 def _rects(path: Path, *quads) -> None:
     path.write_text("".join(f"{x} {y}\n" for q in quads for x, y in q))
-
-
-def _png(path: Path, w: int, h: int) -> None:
-    cv2.imwrite(str(path), np.zeros((h, w, 3), np.uint8))
 
 
 # Hand-made Cornell set. Parameters by the first-edge rule (docs/conventions.md §1):
@@ -95,14 +91,14 @@ TALL = [(20, 20), (24, 20), (24, 40), (20, 40)]  # w 4 < h 20
 def planted(tmp_path) -> Path:
     d = tmp_path / "planted"
     d.mkdir()
-    _png(d / "pcd0000r.png", 100, 80)
+    write_png(d / "pcd0000r.png", 100, 80)
     _rects(d / "pcd0000cpos.txt", A, A, SKEW, THIN, OUTSIDE, ZERO)
     _rects(d / "pcd0001cpos.txt", A)  # no image
     (d / "pcd0002r.png").write_bytes(b"\x89PNG\r\n\x1a\nnot really")
     _rects(d / "pcd0002cpos.txt", A)
-    _png(d / "pcd0003r.png", 100, 80)
+    write_png(d / "pcd0003r.png", 100, 80)
     _rects(d / "pcd0003cpos.txt", TALL, [(x + 50, y) for x, y in TALL])
-    _png(d / "pcd0004r.png", 100, 80)
+    write_png(d / "pcd0004r.png", 100, 80)
     # Clean: A, a 30 × 10 rectangle, and A 40 px lower wound the other way.
     _rects(
         d / "pcd0004cpos.txt",
@@ -172,7 +168,7 @@ OBJ = """\t<object>
 def _xml(path: Path, angles, size=(100, 80)) -> None:
     objs = "".join(OBJ.format(a=a) for a in angles)
     path.write_text(XML.format(img=path.stem + ".png", w=size[0], h=size[1], objects=objs))
-    _png(path.with_suffix(".png"), 100, 80)
+    write_png(path.with_suffix(".png"), 100, 80)
 
 
 def test_validate_xml_angle_units_and_size(tmp_path):
@@ -231,7 +227,7 @@ def test_clean_synthetic_data_has_no_problem(tmp_path, sample_data):
 
 
 def test_warnings_alone_exit_zero_unless_fail_on_warning(tmp_path):
-    _png(tmp_path / "pcd0000r.png", 100, 80)
+    write_png(tmp_path / "pcd0000r.png", 100, 80)
     _rects(tmp_path / "pcd0000cpos.txt", A, A)  # a duplicate: a warning
     assert RUN(main, ["validate", str(tmp_path)]).exit_code == 0
     r = RUN(main, ["validate", str(tmp_path), "--fail-on", "warning"])
@@ -248,8 +244,8 @@ def _near(path: Path) -> list[dict]:
 
 
 def test_near_duplicates_by_hand(tmp_path):
-    _png(tmp_path / "pcd0000r.png", 100, 80)
-    _png(tmp_path / "pcd0001r.png", 100, 80)
+    write_png(tmp_path / "pcd0000r.png", 100, 80)
+    write_png(tmp_path / "pcd0001r.png", 100, 80)
     E = [(60, 30), (90, 30), (90, 45), (60, 45)]
     # pcd0000cpos.txt: A (lines 1-4); a NaN record (5-8, skipped); A moved 0.9 px (9-12):
     # flagged; A moved 1.1 px (13-16): not, though it is 0.2 px from the 0.9 one — flagged with

@@ -13,19 +13,14 @@ import sys
 from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
+from conftest import run
 
 from graspdata import converters
-from graspdata.cli import main
 from graspdata.limits import MAX_IMAGE_SIDE, MAX_INPUT_SIZE
 
 REPO = Path(__file__).resolve().parents[1]
 SQUARE = "10 10\n30 10\n30 20\n10 20\n"
 CSV_HEADER = "sample,x,y,w,h,theta\n"
-
-
-def run(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def one_error(r, code: int) -> str:

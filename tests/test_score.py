@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import gs
 
 from graspdata import converters
 from graspdata.cli import main
@@ -21,11 +22,6 @@ from graspdata.outputs import staged_dir
 from graspdata.schema import GraspSet
 
 Q = math.pi / 4
-
-
-def gs(*rows, label=None, score=None) -> GraspSet:
-    p = np.array(rows, dtype=float).reshape(-1, 5)
-    return GraspSet.from_params(*p.T, label=label, score=score)
 
 
 def ground_truth(tmp: Path, fmt: str = "cornell") -> Path:

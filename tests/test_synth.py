@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import tree
 
 from graspdata import converters
 from graspdata.cli import main
@@ -147,10 +146,6 @@ def test_scene_depends_only_on_seed_and_index():
     assert not np.array_equal(a[1].image, c.image)
 
 
-def _tree(root: Path) -> dict[str, bytes]:
-    return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
-
-
 @pytest.mark.parametrize("fmt", ["cornell", "labelimg2"])
 def test_cli_same_seed_gives_identical_bytes(tmp_path, fmt):
     if fmt not in converters.FORMATS:
@@ -161,7 +156,7 @@ def test_cli_same_seed_gives_identical_bytes(tmp_path, fmt):
     for name, seed in (("a", "7"), ("b", "7"), ("c", "8")):
         r = run(main, ["synth", str(tmp_path / name / "ds"), "--seed", seed, *args])
         assert r.exit_code == 0, r.output
-    a, b, c = (_tree(tmp_path / n / "ds") for n in "abc")
+    a, b, c = (tree(tmp_path / n / "ds") for n in "abc")
     assert a == b
     assert set(a) == set(c) and a != c
     left = [p for n in "abc" for p in (tmp_path / n).iterdir() if p.name != "ds"]

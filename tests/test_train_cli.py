@@ -14,18 +14,10 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from click.testing import CliRunner  # noqa: E402
 
-from graspdata.cli import main  # noqa: E402
+from conftest import run_cli, with_depth  # noqa: E402
 
 RUN_FILES = {"best.pt", "config.json", "last.pt", "log.csv", "log.json"}
-
-
-def run_cli(*args: str) -> tuple[int, str]:
-    r = CliRunner().invoke(main, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        raise r.exception
-    return r.exit_code, r.output
 
 
 @pytest.fixture(scope="module")
@@ -290,19 +282,6 @@ def test_mismatched_backbone_weights_on_the_command_line(sample_data, tmp_path):
     )
     assert code == 1 and "r50.pth: weights do not match torchvision's resnet18" in out
     assert "unexpected: layer1.0.conv3.weight" in out and "missing" in out
-
-
-def with_depth(sample_data: Path, dst: Path, z: float = 0.7) -> Path:
-    """A copy of sample_data/cornell with a flat float32 depth plane (z metres) per sample,
-    named as Cornell's depth files (pcdNNNNd.tiff)."""
-    import cv2
-    import numpy as np
-
-    shutil.copytree(sample_data / "cornell", dst)
-    for png in dst.glob("pcd*r.png"):
-        h, w = cv2.imread(str(png)).shape[:2]
-        cv2.imwrite(str(dst / png.name.replace("r.png", "d.tiff")), np.full((h, w), z, np.float32))
-    return dst
 
 
 def test_predict_with_intrinsics_writes_poses_that_score_ignores(smoke_run, sample_data, tmp_path):

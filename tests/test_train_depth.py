@@ -14,7 +14,7 @@ import pytest
 torch = pytest.importorskip("torch")
 cv2 = pytest.importorskip("cv2")
 
-from test_train_cli import run_cli, with_depth  # noqa: E402
+from conftest import run_cli, with_depth  # noqa: E402
 
 from graspdata.schema import GraspSet  # noqa: E402
 from graspdata.train.backbones import build_backbone, load_backbone_weights  # noqa: E402

@@ -12,7 +12,7 @@ torch = pytest.importorskip("torch")
 onnx = pytest.importorskip("onnx", reason="ONNX export needs the onnx extra (graspdata[onnx])")
 ort = pytest.importorskip("onnxruntime", reason="the check runs the model with onnxruntime")
 
-from test_train_cli import run_cli  # noqa: E402
+from conftest import run_cli  # noqa: E402
 
 from graspdata.train.checkpoint import CKPT_FORMAT, save_checkpoint  # noqa: E402
 from graspdata.train.decode import decode  # noqa: E402

@@ -193,8 +193,15 @@ def test_backbone_keys_are_torchvision_keys(tmp_path, name, shapes):
 def test_backbone_weights_without_num_batches_tracked_load(tmp_path):
     shapes = {k: v for k, v in torchvision_resnet_shapes(18).items() if "num_batches" not in k}
     path = tmp_path / "old.pth"
-    torch.save(_random_state(shapes), path)
-    load_backbone_weights(build_backbone("resnet18"), path)
+    sd = _random_state(shapes)
+    torch.save(sd, path)
+    bb = build_backbone("resnet18")
+    load_backbone_weights(bb, path)
+    own = bb.state_dict()
+    tracked = {k for k in own if k.endswith("num_batches_tracked")}
+    assert len(tracked) == 20 and set(own) - set(sd) == tracked  # 20 BatchNorms in ResNet18
+    assert all(torch.equal(own[k], sd[k]) for k in set(own) - tracked)  # the file's, all
+    assert all(own[k].item() == 0 for k in tracked)  # the absent counters keep a fresh start
 
 
 def test_mismatched_backbone_weights_rejected(tmp_path):

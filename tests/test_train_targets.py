@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -169,15 +170,20 @@ def test_encode_decode_round_trip_through_letterbox(encoding):
 
 
 def test_letterbox_maps_pixel_centres_like_cv2_resize():
-    cv2 = pytest.importorskip("cv2")
     img = np.zeros((40, 80, 3), np.uint8)
     img[9:11, 29:31] = 255  # a 2×2 blob (pixels 29–30, 9–10) centred at (29.5, 9.5)
-    lb = Letterbox.fit(80, 40, 40)  # s = 0.5, 40×20 at (0, 10)
-    out = lb.image(img).astype(float)[..., 0] - lb.image(np.zeros_like(img))[..., 0]
-    ys, xs = np.nonzero(out > 0)
-    w = out[ys, xs]
-    centre = np.array([(xs * w).sum() / w.sum(), (ys * w).sum() / w.sum()])
+    lb = Letterbox.fit(80, 40, 40)
+    assert (lb.new, lb.pad) == ((40, 20), (0, 10))  # s = 0.5, 40×20 at (0, 10)
+    # the blob's centre after cv2.resize itself, shifted by the top padding
+    small = cv2.resize(img, (40, 20), interpolation=cv2.INTER_AREA)[..., 0].astype(float)
+    ys, xs = np.nonzero(small)
+    w = small[ys, xs]
+    centre = np.array([(xs * w).sum() / w.sum(), (ys * w).sum() / w.sum() + 10])
     # (29.5 + ½)·0.5 − ½ = 14.5, (9.5 + ½)·0.5 − ½ + 10 = 14.5 (x·s would give 14.75)
-    assert np.allclose(lb.points(np.array([29.5, 9.5])), [14.5, 14.5])
     assert np.allclose(centre, [14.5, 14.5], atol=0.05)
-    assert cv2 is not None
+    assert np.allclose(lb.points(np.array([29.5, 9.5])), centre, atol=0.05)
+    # the letterboxed image: that resize on a canvas of round(255 · ImageNet mean)
+    expect = np.empty((40, 40, 3), np.uint8)
+    expect[:] = (124, 116, 104)
+    expect[10:30] = cv2.resize(img, (40, 20), interpolation=cv2.INTER_AREA)
+    assert np.array_equal(lb.image(img), expect)
