@@ -7,28 +7,21 @@ import json
 import shutil
 from pathlib import Path
 
+import albumentations as A
 import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import CORPUS, tree
 
 from graspdata import converters
 from graspdata.cli import main
 from graspdata.dataset import Dataset, Sample
 from graspdata.schema import GraspSet
 
-A = pytest.importorskip("albumentations")
-CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus"
-
 
 def run(*args):
     return CliRunner().invoke(main, ["augment", *[str(a) for a in args]])
-
-
-def tree(root: Path) -> dict[str, bytes]:
-    return {
-        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
-    }
 
 
 def no_leftovers(dst: Path) -> bool:

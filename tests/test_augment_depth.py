@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
+import albumentations as A
 import cv2
 import numpy as np
 import pytest
+from conftest import CORPUS
 
 from graspdata import converters
 from graspdata.augment import DefaultPipeline, GraspAugmenter
@@ -14,8 +14,6 @@ from graspdata.augment.io import read_image, read_plane
 from graspdata.errors import DataError
 from graspdata.schema import GraspSet
 
-A = pytest.importorskip("albumentations")
-CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus"
 NEAR, FAR = np.float32(0.5), np.float32(0.8)
 DARK, BRIGHT = 40, 220
 

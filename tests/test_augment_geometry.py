@@ -9,18 +9,16 @@ cannot pass; their intensity-weighted centroids are the measurement.
 
 from __future__ import annotations
 
-from pathlib import Path
-
+import albumentations as A
 import cv2
 import numpy as np
 import pytest
+from conftest import CORPUS
 
 from graspdata import converters
 from graspdata.augment import DefaultPipeline, GraspAugmenter
 from graspdata.augment.seeding import random_state
 from graspdata.schema import GraspSet
-
-A = pytest.importorskip("albumentations")
 
 SIGMA = 1.2
 SPACING = 16.0  # px between markers of one channel (≥ 2·window even after ×1.2 scaling)
@@ -29,9 +27,6 @@ MARGIN = 8  # corners this close to the output border are not measured (spot cut
 TOL_PX = 0.5
 TOL_DEG = 0.5
 TOL_REL = 0.01
-
-
-CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus"
 
 
 @pytest.fixture(scope="module")

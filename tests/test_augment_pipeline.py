@@ -9,9 +9,12 @@ import subprocess
 import sys
 from collections import Counter
 
+import albumentations as A
 import cv2
 import numpy as np
 import pytest
+from albumentations.core.transforms_interface import DualTransform
+from albumentations.core.type_definitions import Targets
 
 from graspdata.augment import (
     DefaultPipeline,
@@ -24,10 +27,6 @@ from graspdata.augment import (
 )
 from graspdata.errors import UsageError
 from graspdata.schema import GraspSet
-
-A = pytest.importorskip("albumentations")
-from albumentations.core.transforms_interface import DualTransform  # noqa: E402
-from albumentations.core.type_definitions import Targets  # noqa: E402
 
 
 class MaskOnlyWarp(DualTransform):

@@ -8,11 +8,11 @@ import json
 import shutil
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
-cv2 = pytest.importorskip("cv2")
 
 from conftest import run_cli, with_depth  # noqa: E402
 
