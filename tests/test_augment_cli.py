@@ -115,6 +115,7 @@ def test_text_report_and_progress(tmp_path):
 
 
 # -- determinism --------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_same_seed_identical_files_whatever_jobs(jacquard3, tmp_path):
     outs = {}
     for name, jobs in (("j1", 1), ("j2", 2)):

@@ -285,6 +285,7 @@ def test_transforms_draw_independently():
     assert min(combos.values()) > 60  # 100 expected each; 60 is > 4.5 σ below
 
 
+@pytest.mark.slow
 def test_sample_seed_is_stable_across_processes():
     here = sample_seed(7, "01/pcd0100", 2)
     code = (

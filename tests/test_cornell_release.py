@@ -151,6 +151,7 @@ def test_score_predictions_built_from_the_files(release, counts, tmp_path):
     assert doc["missing"] == []
 
 
+@pytest.mark.slow
 def test_draw_every_sample(release, tmp_path):
     code, out = run_cli("draw", release, "--out", tmp_path / "d")
     assert code == 0, out
@@ -158,6 +159,7 @@ def test_draw_every_sample(release, tmp_path):
     assert names == {f"pcd{i:04d}.png" for i in range(150, 200)} | {"contact_sheet.png"}
 
 
+@pytest.mark.slow
 def test_augment_the_folder(release, tmp_path):
     code, out = run_cli("augment", release, tmp_path / "aug", "--json")
     assert code == 0, out
@@ -168,6 +170,7 @@ def test_augment_the_folder(release, tmp_path):
     assert len(back) == 50 and back.n_grasps == rep["grasps_out"]
 
 
+@pytest.mark.slow
 def test_train_smoke_reads_the_folder(release, counts, tmp_path):
     pytest.importorskip("torch", reason="train needs torch")
     run = tmp_path / "run"

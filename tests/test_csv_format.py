@@ -78,6 +78,7 @@ def datasets(draw) -> Dataset:
     return Dataset(samples=samples)
 
 
+@pytest.mark.slow
 @settings(
     max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )

@@ -174,6 +174,7 @@ def _run(block: Block, cwd: Path, where: str) -> None:
     CASES,
     ids=[f"{p.relative_to(REPO).as_posix()}:{b.line}" for p, b in CASES],
 )
+@pytest.mark.slow
 def test_shell_block_runs(page: Path, block: Block, page_dirs, tmp_path_factory):
     if block.skip is not None:
         pytest.skip(block.skip)

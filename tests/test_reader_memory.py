@@ -65,6 +65,7 @@ def test_cornell_reader_memory_on_a_large_file(tmp_path):
     assert got["grasps"] == 125_000 and got["skips"] == []
 
 
+@pytest.mark.slow
 def test_jacquard_reader_memory_on_a_large_file(tmp_path):
     # 250,000 grasp lines as the dataset writes them (x;y;θ;w;h, CRLF): ~8 MB.
     rng = np.random.default_rng(2)

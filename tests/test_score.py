@@ -525,6 +525,7 @@ def _reference(gt: Path, entries: list[dict], raster: bool) -> list[bool]:
     return out
 
 
+@pytest.mark.slow
 def test_defaults_reproduce_the_community_evaluation(tmp_path):
     gt, preds, entries = _community_case(tmp_path)
     assert len(entries) >= 1000

@@ -113,6 +113,7 @@ def test_convert_signal_mid_write_removes_the_stage(tmp_path, sig, code):
 
 @linux_only
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+@pytest.mark.slow
 def test_augment_with_workers_signal_to_the_group(tmp_path, sig, code):
     """As Ctrl-C does: the signal goes to every process of the group, workers included."""
     src = grey_cornell(tmp_path / "src", 80, side=320)
@@ -128,6 +129,7 @@ def test_augment_with_workers_signal_to_the_group(tmp_path, sig, code):
 
 
 @linux_only
+@pytest.mark.slow
 def test_workers_die_with_a_killed_parent(tmp_path):
     src = grey_cornell(tmp_path / "src", 80, side=320)
     dst = tmp_path / "out"
@@ -152,6 +154,7 @@ def test_a_second_run_into_a_locked_dst_fails_and_leaves_it_alone(tmp_path):
     assert not dst.exists() and hidden(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_two_concurrent_converts_one_wins_whole(tmp_path):
     src = grey_cornell(tmp_path / "src", 200)
     dst = tmp_path / "out"

@@ -40,6 +40,7 @@ def smoke_run(tmp_path_factory) -> Path:
     return run
 
 
+@pytest.mark.slow
 def test_train_predict_score_end_to_end(smoke_run, sample_data, tmp_path):
     assert {p.name for p in smoke_run.iterdir()} == RUN_FILES
     log = json.loads((smoke_run / "log.json").read_text())
@@ -109,6 +110,7 @@ def test_train_predict_score_end_to_end(smoke_run, sample_data, tmp_path):
     assert doc2["predictions"][0]["grasps"][0] == doc["predictions"][0]["grasps"][0]
 
 
+@pytest.mark.slow
 def test_resume_continues_and_refuses_other_architecture(sample_data, tmp_path):
     run = tmp_path / "run"
     base = (
@@ -133,6 +135,7 @@ def test_resume_continues_and_refuses_other_architecture(sample_data, tmp_path):
     assert code == 2 and "not empty" in out  # never silently overwrites a run
 
 
+@pytest.mark.slow
 def test_torchrun_two_processes_agree_and_only_rank0_writes(smoke_run, sample_data, tmp_path):
     torchrun = Path(sys.executable).with_name("torchrun")
     if not torchrun.exists():
@@ -214,6 +217,7 @@ def test_unreadable_image(sample_data, tmp_path):
     assert "pcd0004r.png: cannot read image" in out
 
 
+@pytest.mark.slow
 def test_checkpoint_of_another_kind_or_architecture(smoke_run, sample_data, tmp_path):
     # a bare backbone state dict is not a run checkpoint
     bare = tmp_path / "resnet18.pth"
@@ -284,6 +288,7 @@ def test_mismatched_backbone_weights_on_the_command_line(sample_data, tmp_path):
     assert "unexpected: layer1.0.conv3.weight" in out and "missing" in out
 
 
+@pytest.mark.slow
 def test_predict_with_intrinsics_writes_poses_that_score_ignores(smoke_run, sample_data, tmp_path):
     import cv2
     import numpy as np
@@ -334,6 +339,7 @@ def test_predict_with_intrinsics_writes_poses_that_score_ignores(smoke_run, samp
     assert code == 1 and "sample 'pcd0000r.png' has no depth file" in out, out
 
 
+@pytest.mark.slow
 def test_init_starts_a_new_run_from_a_checkpoint(smoke_run, sample_data, tmp_path):
     run = tmp_path / "warm"
     args = ("train", sample_data / "cornell", "--preset", "smoke", "--threads", "1")

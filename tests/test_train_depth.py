@@ -130,6 +130,7 @@ def jacquard_three(corpus, tmp_path) -> Path:
 
 
 @pytest.mark.parametrize("channels", ["rgbd", "depth"])
+@pytest.mark.slow
 def test_train_and_predict_with_depth_on_real_jacquard(jacquard_three, tmp_path, channels):
     run = tmp_path / "run"
     code, out = run_cli(
@@ -166,6 +167,7 @@ def test_sample_without_depth_is_a_one_line_error(sample_data, tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_dataloader_workers_give_the_same_run(sample_data, tmp_path):
     # 2 worker processes load, augment and batch exactly what the main process would: the
     # per-sample augmentation seed depends on (seed, epoch, index) only, so the weights agree

@@ -44,6 +44,7 @@ def checkpoint(path, channels="rgb", size=64):
     return model
 
 
+@pytest.mark.slow
 def test_onnx_matches_torch_and_states_its_preprocessing(sample_data, tmp_path):
     model = checkpoint(tmp_path / "best.pt")
     code, out = run_cli("export", tmp_path / "best.pt", "--onnx", tmp_path / "m.onnx")
@@ -77,6 +78,7 @@ def test_onnx_matches_torch_and_states_its_preprocessing(sample_data, tmp_path):
     assert code == 2 and "exists" in out
 
 
+@pytest.mark.slow
 def test_rgbd_export_takes_four_channels(tmp_path):
     checkpoint(tmp_path / "d.pt", channels="rgbd")
     code, out = run_cli("export", tmp_path / "d.pt", "--onnx", tmp_path / "d.onnx")

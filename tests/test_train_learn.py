@@ -15,6 +15,7 @@ from graspdata.train.predict import image_batches, predict_batches  # noqa: E402
 from graspdata.train.presets import preset  # noqa: E402
 
 
+@pytest.mark.slow
 def test_overfit_four_synthetic_scenes(tmp_path):
     torch.set_num_threads(1)
     ds = synth_dataset(tmp_path / "data", 4, seed=3, size=(128, 128))
