@@ -12,11 +12,12 @@ torch = pytest.importorskip("torch")
 onnx = pytest.importorskip("onnx", reason="ONNX export needs the onnx extra (graspdata[onnx])")
 ort = pytest.importorskip("onnxruntime", reason="the check runs the model with onnxruntime")
 
-from test_train_cli import run_cli  # noqa: E402
+from conftest import run_cli  # noqa: E402
 
+from graspdata.train.checkpoint import CKPT_FORMAT, save_checkpoint  # noqa: E402
 from graspdata.train.decode import decode  # noqa: E402
 from graspdata.train.model import STRIDE, GRCenterNet, ModelConfig  # noqa: E402
-from graspdata.train.predict import CKPT_FORMAT, image_batches, save_checkpoint  # noqa: E402
+from graspdata.train.predict import image_batches  # noqa: E402
 
 # torch's TorchScript ONNX exporter warns about its own internals (not graspdata's concern)
 pytestmark = pytest.mark.filterwarnings("ignore:The feature will be removed:DeprecationWarning")
@@ -43,6 +44,7 @@ def checkpoint(path, channels="rgb", size=64):
     return model
 
 
+@pytest.mark.slow
 def test_onnx_matches_torch_and_states_its_preprocessing(sample_data, tmp_path):
     model = checkpoint(tmp_path / "best.pt")
     code, out = run_cli("export", tmp_path / "best.pt", "--onnx", tmp_path / "m.onnx")
@@ -76,6 +78,7 @@ def test_onnx_matches_torch_and_states_its_preprocessing(sample_data, tmp_path):
     assert code == 2 and "exists" in out
 
 
+@pytest.mark.slow
 def test_rgbd_export_takes_four_channels(tmp_path):
     checkpoint(tmp_path / "d.pt", channels="rgbd")
     code, out = run_cli("export", tmp_path / "d.pt", "--onnx", tmp_path / "d.onnx")

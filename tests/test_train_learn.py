@@ -9,16 +9,13 @@ torch = pytest.importorskip("torch")
 
 from graspdata import metrics  # noqa: E402
 from graspdata.synth import synth_dataset  # noqa: E402
+from graspdata.train.checkpoint import load_checkpoint, model_from_checkpoint  # noqa: E402
 from graspdata.train.loop import train  # noqa: E402
-from graspdata.train.predict import (  # noqa: E402
-    image_batches,
-    load_checkpoint,
-    model_from_checkpoint,
-    predict_batches,
-)
+from graspdata.train.predict import image_batches, predict_batches  # noqa: E402
 from graspdata.train.presets import preset  # noqa: E402
 
 
+@pytest.mark.slow
 def test_overfit_four_synthetic_scenes(tmp_path):
     torch.set_num_threads(1)
     ds = synth_dataset(tmp_path / "data", 4, seed=3, size=(128, 128))
