@@ -327,8 +327,8 @@ def validate(
         pairs = near[slice(*np.searchsorted(near[:, 0], [lo, hi]))] if len(near) else near
         if pairs.size:
             problems += _near_problems(s, pairs - lo, g.corners[sl])
-        if swapped[k] is not None:
-            problems.append(Problem(WARNING, "wh-swapped", f, swapped[k], sample=s.id))
+        if (swap := swapped[k]) is not None:
+            problems.append(Problem(WARNING, "wh-swapped", f, swap, sample=s.id))
         ang = _angle_units(s, angle_unit, ds.format)
         if ang is not None:
             problems.append(Problem(WARNING, ang[0], f, ang[1], sample=s.id))

@@ -72,8 +72,8 @@ def draw_grasps(image: np.ndarray, grasps: GraspSet, style: Style = POSITIVE) ->
         return out
     jaws = np.ascontiguousarray(np.concatenate([pts[:, [1, 2]], pts[:, [3, 0]]]))
     opens = np.ascontiguousarray(np.concatenate([pts[:, [0, 1]], pts[:, [2, 3]]]))
-    cv2.polylines(out, opens, False, style.opening, style.opening_width, cv2.LINE_8)
-    cv2.polylines(out, jaws, False, style.jaw, style.jaw_width, cv2.LINE_8)
+    cv2.polylines(out, list(opens), False, style.opening, style.opening_width, cv2.LINE_8)
+    cv2.polylines(out, list(jaws), False, style.jaw, style.jaw_width, cv2.LINE_8)
     centres = np.round(np.stack([grasps.x[ok], grasps.y[ok]], axis=1)).astype(np.int32)
     for x, y in centres:
         cv2.circle(out, (int(x), int(y)), style.centre_radius, style.centre, -1, cv2.LINE_8)

@@ -21,7 +21,8 @@ from .checks import check_transforms
 
 
 class Pipeline(Protocol):
-    size_dependent: bool
+    @property
+    def size_dependent(self) -> bool: ...
 
     def build(self, width: int, height: int) -> list: ...
 
@@ -151,7 +152,7 @@ class FixedPipeline:
         return {"pipeline": self.source, "transforms": A.to_dict(A.Compose(list(self.transforms)))}
 
 
-def from_dict(data: dict, source: str = "pipeline") -> FixedPipeline:
+def from_dict(data: object, source: str = "pipeline") -> FixedPipeline:
     """A pipeline from albumentations' serialised form: ``A.to_dict(compose)`` (a Compose's
     inner transforms are used; its keypoint and target settings are replaced by graspdata's),
     or a single transform's dict."""
