@@ -65,6 +65,11 @@ class GraspSet:
     parameters are derived from them once, at construction. ``label`` is True for positive
     grasps, ``score`` NaN where there is none, ``sample`` the id of the sample each grasp
     belongs to ("" inside a single sample).
+
+    ``data``: extra per-grasp columns a format reads and may write back (XML ``difficult``,
+    ``truncated``, ``bndbox``; Cornell ``line_ends``), each an array whose first axis is the
+    grasps: a wrong length is a ValueError at construction. Subsetting, :meth:`concat`,
+    :meth:`with_corners` and :meth:`replace` carry them.
     """
 
     corners: np.ndarray
@@ -77,17 +82,23 @@ class GraspSet:
     name: np.ndarray
     score: np.ndarray
     sample: np.ndarray = field(repr=False)
+    data: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "data", _data_columns(self.data, self.corners.shape[0]))
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
-    def from_corners(cls, corners, label=None, name=None, score=None, sample=None) -> GraspSet:
+    def from_corners(
+        cls, corners, label=None, name=None, score=None, sample=None, data=None
+    ) -> GraspSet:
         c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2).copy()
         x, y, w, h, theta = params_from_corners(c)
-        return cls._build(c, (x, y, w, h, theta), label, name, score, sample)
+        return cls._build(c, (x, y, w, h, theta), label, name, score, sample, data)
 
     @classmethod
     def from_params(
-        cls, x, y, w, h, theta, label=None, name=None, score=None, sample=None
+        cls, x, y, w, h, theta, label=None, name=None, score=None, sample=None, data=None
     ) -> GraspSet:
         """Corners are built from the parameters; θ is folded into [0, π) but the corners keep
         the direction given (θ = 3π/2 puts p0→p1 pointing up)."""
@@ -98,7 +109,7 @@ class GraspSet:
         x, y, w, h, theta = (np.broadcast_to(a, (n,)).copy() for a in (x, y, w, h, theta))
         c = corners_from_params(x, y, w, h, theta)
         return cls._build(
-            c, (x, y, np.abs(w), np.abs(h), wrap_pi(theta)), label, name, score, sample
+            c, (x, y, np.abs(w), np.abs(h), wrap_pi(theta)), label, name, score, sample, data
         )
 
     @classmethod
@@ -106,7 +117,7 @@ class GraspSet:
         return cls.from_corners(np.zeros((0, 4, 2)))
 
     @classmethod
-    def _build(cls, corners, params, label, name, score, sample) -> GraspSet:
+    def _build(cls, corners, params, label, name, score, sample, data) -> GraspSet:
         n = corners.shape[0]
         return cls(
             corners,
@@ -115,15 +126,20 @@ class GraspSet:
             name=_column(name, n, object, ""),
             score=_column(score, n, np.float64, np.nan),
             sample=_column(sample, n, object, ""),
+            data=data or {},
         )
 
     @classmethod
     def concat(cls, sets: Iterable[GraspSet]) -> GraspSet:
+        """One set of all grasps, in order. A ``data`` key that some sets lack is filled for
+        their grasps with its dtype's missing value (False, 0, NaN, "" or None for bool,
+        integer, float, str and object columns); a key's dtype and trailing shape must agree
+        across the sets that have it (ValueError)."""
         sets = list(sets)
         if not sets:
             return cls.empty()
         cols = {f: np.concatenate([getattr(s, f) for s in sets]) for f in _FIELDS}
-        return cls(**cols)
+        return cls(**cols, data=_concat_data(sets))
 
     # -- access -------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -133,7 +149,10 @@ class GraspSet:
         """Index, slice, boolean mask or index array → a new GraspSet (always a set)."""
         if isinstance(index, (int, np.integer)):
             index = [index]
-        return GraspSet(**{f: getattr(self, f)[index] for f in _FIELDS})
+        return GraspSet(
+            **{f: getattr(self, f)[index] for f in _FIELDS},
+            data={k: v[index] for k, v in self.data.items()},
+        )
 
     @property
     def centers(self) -> np.ndarray:
@@ -156,12 +175,14 @@ class GraspSet:
         return np.mod(np.arctan2(e0[:, 1], e0[:, 0]), 2 * np.pi)
 
     def replace(self, **columns) -> GraspSet:
-        """Same geometry, other label / name / score / sample columns."""
-        allowed = {"label", "name", "score", "sample"}
+        """Same geometry, other label / name / score / sample columns or another ``data``
+        dict (the data is kept otherwise)."""
+        allowed = {"label", "name", "score", "sample", "data"}
         if set(columns) - allowed:
             raise ValueError(f"only {sorted(allowed)} can be replaced; rebuild for geometry")
         n = len(self)
         kw = {f: getattr(self, f) for f in _FIELDS}
+        kw["data"] = columns.pop("data", self.data)
         dtypes = {"label": bool, "name": object, "score": np.float64, "sample": object}
         for k, v in columns.items():
             kw[k] = _column(v, n, dtypes[k], None)
@@ -173,6 +194,7 @@ class GraspSet:
         return GraspSet(
             **{f: getattr(g, f) for f in _GEOMETRY},
             **{f: getattr(self, f) for f in _ATTRS},
+            data=self.data,
         )
 
     def positives(self) -> GraspSet:
@@ -185,3 +207,49 @@ class GraspSet:
 _GEOMETRY: Sequence[str] = ("corners", "x", "y", "w", "h", "theta")
 _ATTRS: Sequence[str] = ("label", "name", "score", "sample")
 _FIELDS: Sequence[str] = (*_GEOMETRY, *_ATTRS)
+
+
+def _data_columns(data: dict, n: int) -> dict[str, np.ndarray]:
+    """``data`` as a new dict of arrays, each of first dimension ``n`` (ValueError if not)."""
+    out = {}
+    for k, v in data.items():
+        arr = np.asarray(v)
+        if arr.ndim == 0 or arr.shape[0] != n:
+            got = "a scalar" if arr.ndim == 0 else f"{arr.shape[0]} values"
+            raise ValueError(f"data column {k!r} has {got} for {n} grasps")
+        out[k] = arr
+    return out
+
+
+def _missing(dtype: np.dtype):
+    """The value that fills a ``data`` column for grasps that lack it (see ``concat``)."""
+    if dtype.kind == "b":
+        return False
+    if dtype.kind in "iu":
+        return 0
+    if dtype.kind in "fc":
+        return np.nan
+    if dtype.kind in "US":
+        return ""
+    return None
+
+
+def _concat_data(sets: list[GraspSet]) -> dict[str, np.ndarray]:
+    keys = list(dict.fromkeys(k for s in sets for k in s.data))
+    out = {}
+    for k in keys:
+        have = [s.data[k] for s in sets if k in s.data]
+        # strings of different widths (<U3, <U5) are one dtype here: concatenate widens them
+        kinds = {(a.dtype.kind if a.dtype.kind in "US" else a.dtype, a.shape[1:]) for a in have}
+        if len(kinds) > 1:
+            shown = ", ".join(sorted(f"{a.dtype}{list(a.shape[1:])}" for a in have))
+            raise ValueError(f"data column {k!r} has different dtypes or shapes: {shown}")
+        dtype, tail = have[0].dtype, have[0].shape[1:]
+        fill = _missing(dtype)
+        out[k] = np.concatenate(
+            [
+                s.data[k] if k in s.data else np.full((len(s), *tail), fill, dtype=dtype)
+                for s in sets
+            ]
+        )
+    return out
