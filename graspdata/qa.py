@@ -246,7 +246,7 @@ def _read_failure(f: Path, e: DataError, fmt: str, opts) -> Problem:
 
 
 def _xml_angle_above_2pi(f: Path) -> tuple[float, int | None] | None:
-    from .converters.voc_xml import parse
+    from .converters.xmlsafe import parse
 
     try:
         root = parse(f)
@@ -465,7 +465,7 @@ def _near_duplicates(g: GraspSet, start: np.ndarray, keys: np.ndarray) -> np.nda
 def _grasp_places(s: Sample) -> list[tuple[str, int | None]]:
     """(file, 1-based line) of each grasp of ``s``: the line of its first corner in a Cornell
     cpos / cneg file; elsewhere the annotation file without a line."""
-    from .converters.cornell import read_corners
+    from .converters.cornell_text import read_corners
 
     n = len(s.grasps)
     files = [s.meta.get("positives"), s.meta.get("negatives")]

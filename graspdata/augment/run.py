@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import albumentations  # noqa: F401  (loaded once, in the fork server too; not timed per sample)
-import numpy as np
 
 from .. import converters, workers
 from ..converters.base import WriteOptions
@@ -79,15 +78,10 @@ def _size_error(s: Sample, what: str, got: tuple[int, int], want: tuple[int, int
         )
 
 
-def _carry_meta(meta: dict, n: int, index: np.ndarray) -> dict:
-    out = {}
-    for k, v in meta.items():
-        if k in STALE_META:
-            continue
-        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n:
-            v = v[index]  # per-grasp columns follow the grasps that were kept
-        out[k] = v
-    return out
+def _carry_meta(meta: dict) -> dict:
+    """The sample's meta minus what names its source files (per-grasp extras are
+    ``GraspSet.data``, carried by the augmenter with the grasps)."""
+    return {k: v for k, v in meta.items() if k not in STALE_META}
 
 
 def augment_sample(
@@ -144,7 +138,7 @@ def augment_sample(
                 mask=mask_path,
                 annotation=None,
                 size=(ow, oh),
-                meta=_carry_meta(s.meta, len(s.grasps), r.index),
+                meta=_carry_meta(s.meta),
             )
         )
         res.grasps_out += len(r.grasps)

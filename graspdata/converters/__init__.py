@@ -1,5 +1,12 @@
 """The registry: every format graspdata reads and writes, ``detect()``, and ``read()`` /
-``write()`` for any of them. Format modules are imported on first use."""
+``write()`` for any of them. Format modules are imported on first use.
+
+Each format is one module that implements :class:`.protocol.Format` (its name, ``find``,
+``sniff``, ``read_file``, ``write`` and its capabilities). Adding a format is exactly: write
+the module ``graspdata/converters/<name>.py`` and add the line ``"<name>":
+"graspdata.converters.<name>"`` to :data:`FORMATS`; the tests check that every registered
+module satisfies the protocol.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +16,7 @@ from collections import Counter
 from dataclasses import replace
 from itertools import islice
 from pathlib import Path
-from types import ModuleType
+from typing import cast
 
 from .. import workers
 from ..dataset import Dataset, Sample
@@ -17,6 +24,7 @@ from ..errors import DataError, Skip, UsageError
 from ..outputs import output_key
 from .base import ReadOptions, WriteOptions, WriteReport, walk
 from .images import unplaced
+from .protocol import Format
 
 FORMATS: dict[str, str] = {
     "cornell": "graspdata.converters.cornell",
@@ -28,6 +36,7 @@ FORMATS: dict[str, str] = {
 
 __all__ = [
     "FORMATS",
+    "Format",
     "ReadOptions",
     "WriteOptions",
     "WriteReport",
@@ -38,11 +47,11 @@ __all__ = [
 ]
 
 
-def get(name: str) -> ModuleType:
+def get(name: str) -> Format:
     """The format module called ``name``."""
     if name not in FORMATS:
         raise UsageError(f"unknown format {name!r}; known: {', '.join(FORMATS)}")
-    return importlib.import_module(FORMATS[name])
+    return cast(Format, importlib.import_module(FORMATS[name]))
 
 
 def detect(path: Path, sniff_limit: int = 5) -> str:
@@ -60,8 +69,10 @@ def detect(path: Path, sniff_limit: int = 5) -> str:
     if {"labelimg2", "rolabelimg"} <= set(found):
         # Same files seen by both XML readers: the first 50 files whose objects show a dialect
         # decide (files without objects do not; with none deciding, LabelImg2).
-        xml = get("labelimg2")
-        shown = (d for d in map(xml.dialect_of, xml.find(path)) if d is not None)
+        from .voc_read import dialect_of
+        from .voc_read import find as find_xml
+
+        shown = (d for d in map(dialect_of, find_xml(path)) if d is not None)
         dialects = Counter(islice(shown, 50))
         found.pop("rolabelimg" if dialects["labelimg2"] >= dialects["rolabelimg"] else "labelimg2")
     if len(found) == 1:

@@ -1,16 +1,6 @@
 """What every format module shares: read/write options, the write report, annotation files.
 
-A format module (``cornell``, ``labelimg2``, ...) defines:
-
-- ``NAME``: the format's name on the command line;
-- ``find(root) -> list[Path]``: its annotation files under ``root`` (a folder or one file),
-  sorted, recursively, never editor backups (``*~``);
-- ``sniff(path) -> bool``: whether one file looks like this format (used by ``detect``);
-- ``read_file(path, root, opts) -> (list[Sample], list[Skip])``: raises DataError (file, line)
-  for a file that cannot be read at all, returns a Skip for every record it leaves out;
-  it finds a sample's image, depth and mask files with :func:`.images.locate`;
-- ``write(dataset, out, opts) -> WriteReport``: writes into the (staging) folder ``out``,
-  every path through :func:`graspdata.outputs.safe_join`.
+What a format module (``cornell``, ``labelimg2``, ...) defines is :class:`.protocol.Format`.
 """
 
 from __future__ import annotations

@@ -37,6 +37,16 @@ from .imageinfo import image_size
 from .images import LEFT_OUT, csv_image, place_file
 
 NAME = "csv"
+# What the file holds (see .protocol.Format).
+HOLDS_NEGATIVES = True
+HOLDS_NAMES = True
+HOLDS_SCORES = True
+HOLDS_QUADS = True
+HOLDS_DEPTH = False
+HOLDS_MASKS = False
+HOLDS_EMPTY = True  # a row with the sample and empty geometry
+ANGLE_UNIT = "rad"
+DATA: tuple[str, ...] = ()  # the columns are fixed: GraspSet.data is not stored
 FILENAME = "grasps.csv"
 IMAGES_DIR = "images"
 REQUIRED = ("sample", "x", "y", "w", "h", "theta")
@@ -130,13 +140,17 @@ def _read_frame(path: Path):
         raise DataError(f"malformed CSV: {e}", path) from None
 
 
-def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], list[Skip]]:
+def read_file(
+    path: Path, root: Path | None = None, opts: ReadOptions | None = None
+) -> tuple[list[Sample], list[Skip]]:
     """Rows grouped by sample in order of first appearance; a Skip (with its line) for every
     invalid row: non-numeric or missing geometry, non-positive size, corners that disagree
     with the parameters, an unknown label, a non-numeric score, an empty sample id."""
     import pandas as pd
 
     path = Path(path)
+    root = path.parent if root is None else root
+    opts = opts or ReadOptions()
     df = _read_frame(path)
     df.columns = [str(c).strip() for c in df.columns]
     missing = [c for c in REQUIRED if c not in df.columns]
@@ -254,11 +268,12 @@ def read_file(path: Path, root: Path, opts: ReadOptions) -> tuple[list[Sample], 
 
 
 # -- writing ------------------------------------------------------------------------------------
-def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
+def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteReport:
     """``grasps.csv`` in ``out``; with images copy/link the images go under ``images/`` and
     the ``image`` column is relative to ``out``, with none it is the original (absolute) path."""
     import pandas as pd
 
+    opts = opts or WriteOptions()
     rep = WriteReport()
     kept: list[Sample] = []
     for s in ds.samples:
@@ -280,7 +295,9 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
             rel = f"{IMAGES_DIR}/{s.id}{Path(s.image).suffix}"
             rep.images += int(place_file(Path(s.image), safe_join(out, rel), opts.images))
             images.append(rel)
-    if any(s.depth is not None or s.mask is not None for s in kept):
+    if not (HOLDS_DEPTH or HOLDS_MASKS) and any(
+        s.depth is not None or s.mask is not None for s in kept
+    ):
         rep.notes.append("depth and mask images are not stored in the CSV format")
     sub = Dataset(samples=kept)
     df = sub.to_dataframe()

@@ -39,6 +39,16 @@ from .images import LEFT_OUT, locate, place_file
 from .numbers import plain_decimals
 
 NAME = "jacquard"
+# What the files hold (see .protocol.Format).
+HOLDS_NEGATIVES = False
+HOLDS_NAMES = False
+HOLDS_SCORES = False
+HOLDS_QUADS = False
+HOLDS_DEPTH = True
+HOLDS_MASKS = True
+HOLDS_EMPTY = False
+ANGLE_UNIT = "deg"
+DATA: tuple[str, ...] = ()
 SUFFIX = "_grasps.txt"
 DEPTH_SUFFIXES = ("_perfect_depth.tiff", "_stereo_depth.tiff")
 # Kept corners further than this (px) from their first-edge rectangle are "not a rectangle".
@@ -216,8 +226,9 @@ def _place(src: Path | None, dst: Path, mode: str, ext: str, notes: set[str]) ->
     return 1
 
 
-def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
+def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteReport:
     """``<id>_grasps.txt`` per sample (CRLF, every line ended), images beside it."""
+    opts = opts or WriteOptions()
     rep = WriteReport()
     notes: set[str] = set()
     seen: set[Path] = set()
@@ -225,15 +236,15 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
     for s in ds.samples:
         g = s.grasps
         src = str(s.annotation or s.id)
-        neg = ~g.label
+        neg = ~(g.label | HOLDS_NEGATIVES)
         if neg.any():
             why = "negative grasps: Jacquard stores positives only"
             rep.skips.append(Skip(source_of(s, False), why, count=int(neg.sum())))
         finite = np.isfinite(g.corners).all(axis=(1, 2))
-        bad = g.label & ~finite
+        bad = ~neg & ~finite
         if bad.any():
             rep.skips.append(Skip(src, "non-finite corners", count=int(bad.sum())))
-        keep = g.label & finite
+        keep = ~neg & finite
         small = keep & ~((g.w > 0) & (g.h > 0))
         if small.any():
             rep.skips.append(Skip(src, "zero-size grasps (w or h = 0)", count=int(small.sum())))
@@ -241,11 +252,13 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
         if len(g) == 0:
             empty += 1
             continue
-        if (g.name != "").any() or np.isfinite(g.score).any():
+        if (not HOLDS_NAMES and (g.name != "").any()) or (
+            not HOLDS_SCORES and np.isfinite(g.score).any()
+        ):
             notes.add("grasp names and scores are not stored in Jacquard files")
         phi = g.direction
         rect = corners_from_params(g.x, g.y, g.w, g.h, phi)
-        if (np.abs(rect - g.corners) > RECT_TOL).any():
+        if not HOLDS_QUADS and (np.abs(rect - g.corners) > RECT_TOL).any():
             notes.add(
                 "non-rectangular quads were written as their first-edge rectangles "
                 "(centre = corner mean, w = |p1-p0|, h = |p2-p1|)"
@@ -271,7 +284,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions) -> WriteReport:
             s.depth, safe_join(out, f"{base}{depth_suffix}"), opts.images, ".tiff", notes
         )
         rep.images += _place(s.mask, safe_join(out, f"{base}_mask.png"), opts.images, ".png", notes)
-    if empty:
+    if empty and not HOLDS_EMPTY:
         notes.add(
             f"{empty} sample(s) without positive grasps: no file written (Jacquard "
             "cannot store an empty sample)"

@@ -1,0 +1,423 @@
+"""Reading Pascal-VOC XML with rotated boxes, as LabelImg2 and roLabelImg write it.
+
+Both dialects are read by one reader (auto-detected per file); ``labelimg2`` and ``rolabelimg``
+are thin format modules over :func:`read_file` and :func:`.voc_write.write`. Files are parsed
+with :func:`.xmlsafe.parse`.
+
+``<robndbox>`` (cx, cy, w, h, angle α) → corners with the tools' own formula
+(docs/conventions.md §1, θ = α), built from α itself so the facing (α in [0, 2π)) stays;
+θ = α mod π. ``<bndbox>`` → a θ = 0 grasp with corners (xmin, ymin), (xmax, ymin), (xmax, ymax),
+(xmin, ymax). An object with both is read from ``<robndbox>``. Each grasp's ``<difficult>``,
+``<truncated>`` and whether it was a ``<bndbox>`` are the grasps' ``data`` columns
+``difficult``, ``truncated`` and ``bndbox`` (bool).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+from lxml import etree
+
+from ..dataset import Sample
+from ..errors import DataError, Skip, UsageError
+from ..schema import GraspSet, wrap_pi
+from .base import (
+    TOO_LARGE,
+    ReadOptions,
+    finite_rows,
+    finite_values,
+    walk_files,
+)
+from .images import LEFT_OUT, voc_image
+from .xmlsafe import parse
+
+DIALECTS = ("labelimg2", "rolabelimg")
+TWO_PI = 2.0 * np.pi
+ANGLE_EPS = 1e-5  # an angle up to 2π + this is still radians (rounding in 6-decimal files)
+HEAD_BYTES = 65536  # sniff / dialect_of look at this much of a file
+
+# ---------------------------------------------------------------------------------------------
+# finding and sniffing
+
+
+def find(root: Path) -> list[Path]:
+    """Every ``*.xml`` under ``root`` (recursively, sorted, no editor backups)."""
+    return walk_files(Path(root), "*.xml")
+
+
+_ROOT_RE = re.compile(
+    rb"^(?:\xef\xbb\xbf)?\s*(?:<\?xml[^>]*\?>\s*)?(?:<!--.*?-->\s*)*"
+    rb"(?:<!DOCTYPE[^>\[]*>\s*)?(?:<!--.*?-->\s*)*<annotation[\s>/]",
+    re.S,
+)
+_OBJECT_RE = re.compile(rb"<object[\s>]")
+_BOX_RE = re.compile(rb"<(?:ro)?bndbox[\s>]")
+_TYPE_RE = re.compile(rb"<type[\s>]")
+_EXTRA_RE = re.compile(rb"<extra[\s>/]")
+_FILENAME_RE = re.compile(rb"<filename[\s>/]")
+_SIZE_RE = re.compile(rb"<size[\s>/]")
+
+
+def _head(path: Path) -> bytes:
+    with open(path, "rb") as f:
+        return f.read(HEAD_BYTES)
+
+
+def sniff(path: Path) -> bool:
+    """Root element ``<annotation>`` and, in the first 64 KiB (no parse), an ``<object>`` with
+    ``<robndbox>`` or ``<bndbox>``, or no ``<object>`` at all but ``<filename>`` and ``<size>``
+    (an image with nothing labelled). Cannot see a first object that starts beyond that."""
+    try:
+        head = _head(path)
+    except OSError:
+        return False
+    if not _ROOT_RE.match(head):
+        return False
+    m = _OBJECT_RE.search(head)
+    if m is None:
+        return bool(_FILENAME_RE.search(head) and _SIZE_RE.search(head))
+    return bool(_BOX_RE.search(head, m.end()))
+
+
+def dialect_of(path: Path) -> str | None:
+    """``"rolabelimg"`` when the objects carry ``<type>`` (and no LabelImg2 ``<extra>``),
+    ``"labelimg2"`` for other objects, None for a file without objects (undecided: it reads
+    with the folder's dialect). Looks at the first 64 KiB only. ``<extra>`` decides for files
+    that carry both, such as graspdata's own LabelImg2 output (which adds ``<type>``)."""
+    try:
+        head = _head(path)
+    except OSError:
+        return None
+    m = _OBJECT_RE.search(head)
+    if m is None:
+        return None
+    if _TYPE_RE.search(head, m.end()) and not _EXTRA_RE.search(head, m.end()):
+        return "rolabelimg"
+    return "labelimg2"
+
+
+# ---------------------------------------------------------------------------------------------
+# reading
+
+_RO_KEYS = ("cx", "cy", "w", "h", "angle")
+_BB_KEYS = ("xmin", "ymin", "xmax", "ymax")
+
+
+class _BadObject(Exception):
+    def __init__(self, reason: str, line: int | None):
+        self.reason, self.line = reason, line
+
+
+def _number(el: etree._Element | None, key: str, box: str, line: int | None) -> float:
+    if el is None:
+        raise _BadObject(f"<{box}> has no <{key}>", line)
+    text = el.text
+    try:
+        v = float(text)
+    except (TypeError, ValueError):
+        shown = "empty" if not (text or "").strip() else repr(text.strip()[:40])
+        raise _BadObject(f"<{box}> <{key}> is {shown}, not a number", el.sourceline) from None
+    if not np.isfinite(v):
+        raise _BadObject(f"<{box}> <{key}> is {text.strip()}, not a finite number", el.sourceline)
+    return v
+
+
+def _children(el: etree._Element) -> dict[str, etree._Element]:
+    out: dict[str, etree._Element] = {}
+    for c in el:
+        out.setdefault(c.tag, c)
+    return out
+
+
+def _flag(el: etree._Element | None) -> bool:
+    if el is None or not el.text:
+        return False
+    try:
+        return float(el.text) != 0
+    except ValueError:
+        return False
+
+
+def _size_value(el: etree._Element | None, path: Path) -> int | None:
+    if el is None or el.text is None or not el.text.strip():
+        return None
+    try:
+        v = float(el.text)
+    except ValueError:
+        raise DataError(
+            f"<{el.tag}> is {el.text.strip()[:40]!r}, not a number", path, el.sourceline
+        ) from None
+    if not np.isfinite(v) or v < 0 or v != int(v):
+        raise DataError(
+            f"<{el.tag}> is {el.text.strip()[:40]!r}, not a pixel count", path, el.sourceline
+        )
+    return int(v)
+
+
+def _check_read_opts(opts: ReadOptions) -> None:
+    if opts.angle_unit not in ("rad", "deg"):
+        raise UsageError(f"angle unit must be rad or deg, not {opts.angle_unit!r}")
+    if opts.opening_edge not in ("w", "h"):
+        raise UsageError(f"opening edge must be w or h, not {opts.opening_edge!r}")
+    if opts.bndbox not in ("grasp", "skip"):
+        raise UsageError(f"bndbox must be grasp or skip, not {opts.bndbox!r}")
+
+
+def _filename(el: etree._Element | None, path: Path) -> str | None:
+    if el is None or el.text is None or not el.text.strip():
+        return None
+    name = el.text.strip()
+    if "/" in name or "\\" in name or name in (".", ".."):
+        raise DataError(
+            f"<filename> {name[:80]!r} has path components; only a file name beside the "
+            "annotation is accepted",
+            path,
+            el.sourceline,
+        )
+    return name
+
+
+def read_file(
+    path: Path,
+    root: Path | None = None,
+    opts: ReadOptions | None = None,
+    dialect: str = "labelimg2",
+) -> tuple[list[Sample], list[Skip]]:
+    """One XML file (either dialect) → one Sample and a Skip for every object left out.
+    ``dialect``: the ``meta["dialect"]`` of a file without objects (its own objects decide
+    otherwise); the format modules pass their own name."""
+    opts = opts or ReadOptions()
+    _check_read_opts(opts)
+    path = Path(path)
+    top = parse(path)
+    if top.tag != "annotation":
+        raise DataError(f"root element is <{top.tag}>, not <annotation>", path, top.sourceline)
+    fpath = str(path)
+    skips: list[Skip] = []
+    folder = filename_el = path_el = size_el = None
+    objects = []
+    for c in top:
+        tag = c.tag
+        if tag == "object":
+            objects.append(c)
+        elif tag == "filename" and filename_el is None:
+            filename_el = c
+        elif tag == "folder" and folder is None:
+            folder = c
+        elif tag == "path" and path_el is None:
+            path_el = c
+        elif tag == "size" and size_el is None:
+            size_el = c
+
+    rows, is_bb, boxes, names, difficult, truncated, found = _objects(
+        objects, opts.bndbox == "grasp", fpath, skips
+    )
+    lines = [b.getparent().sourceline for b in boxes]
+    arr = np.array(rows, dtype=np.float64).reshape(-1, 5)
+    bb = np.array(is_bb, dtype=bool)
+    ok = _check_rows(arr, bb, lines, boxes, opts.angle_unit == "deg", path, skips)
+    if not ok.all():
+        arr, bb = arr[ok], bb[ok]
+        names, difficult, truncated = (
+            [v for v, k in zip(col, ok, strict=True) if k] for col in (names, difficult, truncated)
+        )
+    if len(skips) > 1:
+        skips.sort(key=lambda k: k.line or 0)
+    flags = {
+        "bndbox": bb,
+        "difficult": np.array(difficult, dtype=bool),
+        "truncated": np.array(truncated, dtype=bool),
+    }
+    grasps = _grasps(arr, bb, names, opts.opening_edge == "h", flags)
+
+    filename = _filename(filename_el, path)
+    path_text = path_el.text if path_el is not None else None
+    image, image_skip = voc_image(path, root, opts, filename, path_text)
+    if image_skip is not None:
+        skips.append(image_skip)
+    width = height = depth = None
+    if size_el is not None:
+        s = _children(size_el)
+        width = _size_value(s.get("width"), path)
+        height = _size_value(s.get("height"), path)
+        depth = _size_value(s.get("depth"), path)
+    size = (width, height) if width and height else None
+    meta = {
+        "dialect": found or dialect,
+        "folder": folder.text if folder is not None else None,
+        "filename": filename,
+        "path": path_text,
+        "depth": depth,
+        "verified": top.get("verified") == "yes",
+    }
+    if image_skip is not None:
+        meta[LEFT_OUT] = True
+    sample = Sample(id=path.stem, grasps=grasps, image=image, annotation=path, size=size, meta=meta)
+    return [sample], skips
+
+
+def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
+    """One pass over the ``<object>`` elements: raw rows (cx, cy, w, h, α) or (xmin, ymin,
+    xmax, ymax, 0), unchecked; objects without a readable box become Skips. The dialect the
+    objects show is None when there are none."""
+    rows: list[tuple[float, ...]] = []
+    is_bb: list[bool] = []
+    boxes: list[etree._Element] = []
+    names: list[str] = []
+    difficult: list[bool] = []
+    truncated: list[bool] = []
+    has_type = has_extra = False
+    for obj in objects:
+        kids = {c.tag: c for c in obj}
+        if "type" in kids:
+            has_type = True
+        if "extra" in kids:
+            has_extra = True
+        ro = kids.get("robndbox")
+        try:
+            if ro is not None:
+                row = _box_row(ro, _RO_KEYS, "robndbox", obj.sourceline)
+                box, el = False, ro
+            elif "bndbox" in kids:
+                el = kids["bndbox"]
+                row = (*_box_row(el, _BB_KEYS, "bndbox", obj.sourceline), 0.0)
+                if not keep_bb:
+                    skips.append(
+                        Skip(
+                            fpath, "axis-aligned <bndbox> left out (--bndbox skip)", obj.sourceline
+                        )
+                    )
+                    continue
+                box = True
+            else:
+                raise _BadObject("object has neither <robndbox> nor <bndbox>", obj.sourceline)
+        except _BadObject as e:
+            skips.append(Skip(fpath, e.reason, e.line))
+            continue
+        rows.append(row)
+        is_bb.append(box)
+        boxes.append(el)
+        n = kids.get("name")
+        names.append("" if n is None or n.text is None else n.text)
+        d = kids.get("difficult")
+        difficult.append(d is not None and d.text != "0" and _flag(d))
+        t = kids.get("truncated")
+        truncated.append(t is not None and t.text != "0" and _flag(t))
+    dialect = None if not objects else "rolabelimg" if has_type and not has_extra else "labelimg2"
+    return rows, is_bb, boxes, names, difficult, truncated, dialect
+
+
+def _box_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[float, ...]:
+    """The box's values in ``keys`` order; a clean box takes the fast path, anything else
+    :func:`_slow_row`, which says what is wrong."""
+    v = {c.tag: c.text for c in box}
+    try:
+        return tuple(float(v[k]) for k in keys)
+    except (KeyError, TypeError, ValueError):
+        return _slow_row(box, keys, tag, line)
+
+
+def _slow_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[float, ...]:
+    """The values of ``box`` with a precise reason (missing, empty, not a number)."""
+    v = {c.tag: c for c in box}  # the last of a repeated value, as the fast path
+    return tuple(_number(v.get(k), k, tag, line) for k in keys)
+
+
+def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip]) -> np.ndarray:
+    """Vectorised checks of the raw rows: finite and within ±MAX_VALUE (``finite_rows``),
+    positive size; radians at
+    most 2π (else a DataError). Converts degrees to radians in place. Returns the rows to
+    keep."""
+    any_bb = bool(bb.any())
+    if deg:
+        arr[~bb, 4] = np.deg2rad(arr[~bb, 4])
+    with np.errstate(invalid="ignore"):
+        finite = finite_rows(arr)
+        if any_bb:
+            pos = np.where(
+                bb,
+                (arr[:, 2] > arr[:, 0]) & (arr[:, 3] > arr[:, 1]),
+                (arr[:, 2] > 0) & (arr[:, 3] > 0),
+            )
+        else:
+            pos = (arr[:, 2] > 0) & (arr[:, 3] > 0)
+        if not deg:
+            big = finite & (np.abs(arr[:, 4]) > TWO_PI + ANGLE_EPS)
+            if big.any():
+                i = int(np.argmax(big))
+                el = [c for c in boxes[i] if c.tag == "angle"][-1]  # the value read
+                raise DataError(
+                    f"<angle> {el.text.strip()[:40]} is above 2π radians: the file may hold "
+                    "degrees (read it with the angle unit deg)",
+                    path,
+                    el.sourceline,
+                )
+    ok = finite & pos
+    for i in np.flatnonzero(~ok):
+        x, keys, tag = (
+            arr[i],
+            (_BB_KEYS if bb[i] else _RO_KEYS),
+            ("bndbox" if bb[i] else "robndbox"),
+        )
+        if not finite[i]:
+            bad, val = next((k, v) for k, v in zip(keys, x, strict=False) if not finite_values(v))
+            what = f": {TOO_LARGE}" if np.isfinite(val) else " is not a finite number"
+            reason = f"<{tag}> <{bad}>{what}"
+        elif bb[i]:
+            reason = f"<bndbox> {x[0]:g},{x[1]:g} to {x[2]:g},{x[3]:g} has no positive size"
+        else:
+            reason = f"<robndbox> size w={x[2]:g} h={x[3]:g} is not positive"
+        skips.append(Skip(str(path), reason, lines[i]))
+    return ok
+
+
+# Corner signs along u (w/2) and v (h/2) for p0..p3: docs/conventions.md §1, the tools' own formula.
+_SU = np.array([-1.0, 1.0, 1.0, -1.0])
+_SV = np.array([-1.0, -1.0, 1.0, 1.0])
+
+
+def tool_corners(cx, cy, w, h, a) -> np.ndarray:
+    """(N, 4, 2) corners as LabelImg2 / roLabelImg build them from (cx, cy, w, h, α):
+    p0 = (cx − w/2·cosα + h/2·sinα, cy − w/2·sinα − h/2·cosα), and likewise."""
+    c, s = np.cos(a), np.sin(a)
+    hw, hh = (w / 2)[:, None], (h / 2)[:, None]
+    du, dv = hw * _SU, hh * _SV
+    out = np.empty((len(cx), 4, 2))
+    out[:, :, 0] = cx[:, None] + du * c[:, None] - dv * s[:, None]
+    out[:, :, 1] = cy[:, None] + du * s[:, None] + dv * c[:, None]
+    return out
+
+
+def _grasps(
+    rows: np.ndarray, is_bb: np.ndarray, names: list[str], opening_h: bool, data: dict
+) -> GraspSet:
+    """Rows (cx, cy, w, h, α) for rotated boxes, (xmin, ymin, xmax, ymax, 0) for axis-aligned
+    ones → a GraspSet in file order, with the per-grasp ``data`` columns."""
+    n = rows.shape[0]
+    cx, cy, w, h, a = rows.T.copy()
+    if is_bb.any():
+        x0, y0, x1, y1 = rows[is_bb, :4].T
+        cx[is_bb], cy[is_bb] = (x0 + x1) / 2, (y0 + y1) / 2
+        w[is_bb], h[is_bb] = x1 - x0, y1 - y0
+    corners = tool_corners(cx, cy, w, h, a)
+    if is_bb.any():
+        corners[is_bb] = rows[is_bb][:, [[0, 1], [2, 1], [2, 3], [0, 3]]]
+    if opening_h:
+        # The opening is the XML h edge p1→p2: start the corners there (same polygon).
+        corners = np.roll(corners, -1, axis=1)
+        w, h, a = h, w, a + np.pi / 2
+    return GraspSet(
+        corners=corners,
+        x=cx,
+        y=cy,
+        w=w,
+        h=h,
+        theta=wrap_pi(a),
+        label=np.ones(n, dtype=bool),
+        name=np.array(names, dtype=object).reshape(n),
+        score=np.full(n, np.nan),
+        sample=np.full(n, "", dtype=object),
+        data=data,
+    )
