@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from graspdata import converters
-from graspdata.converters import cornell
+from graspdata.converters import cornell, cornell_text
 from graspdata.converters.base import ReadOptions, WriteOptions
 from graspdata.dataset import Dataset, Sample
 from graspdata.errors import DataError, UsageError
@@ -359,10 +359,10 @@ def test_number_format_by_hand():
     # (Python's repr would say "1e+20" and "1.2e-05"); 1/3 with every digit it needs to come
     # back as the same float
     expect = "1 2.5\n0 100000000000000000000\n0.3333333333333333 100\n0.000012 -7\n"
-    assert cornell.format_rectangles(c) == expect
+    assert cornell_text.format_rectangles(c) == expect
     # 254.445 and 286.999 (Cornell's 3 decimals) are written as they were read
     q = np.array([[251, 254.445], [248, 279], [196, 272], [199, 286.999]])
-    assert cornell.format_rectangles(q, "original") == (
+    assert cornell_text.format_rectangles(q, "original") == (
         "251 254.445 \r\n248 279 \r\n196 272 \r\n199 286.999\r\n"
     )
 
@@ -410,11 +410,11 @@ def _not_degenerate(t) -> bool:
 @settings(max_examples=150, deadline=None)
 @given(_quads(6), st.sampled_from(["plain", "original"]))
 def test_format_parse_round_trip(quads, style):
-    text = cornell.format_rectangles(quads, style)
+    text = cornell_text.format_rectangles(quads, style)
     assert "e" not in text and "E" not in text and "-0 " not in text
     for tok in text.split():
         assert not ("." in tok and tok.endswith("0")) and not tok.endswith(".")
-    back, firsts, skips = cornell.parse_rectangles(text, "x")
+    back, firsts, skips = cornell_text.parse_rectangles(text, "x")
     assert not skips
     np.testing.assert_array_equal(back, quads + 0.0)  # the very same floats (-0.0 read as 0)
     np.testing.assert_array_equal(firsts, 1 + 4 * np.arange(len(quads)))
@@ -425,7 +425,7 @@ def test_format_parse_round_trip(quads, style):
 def test_three_decimal_values_survive_exactly(ints):
     # values with 3 decimals, as Cornell writes them, come back as the very same floats
     q = np.array([[i / 1000 for i in t] for t in ints]).reshape(-1, 4, 2)
-    back, _, _ = cornell.parse_rectangles(cornell.format_rectangles(q), "x")
+    back, _, _ = cornell_text.parse_rectangles(cornell_text.format_rectangles(q), "x")
     np.testing.assert_array_equal(back, q)
 
 
@@ -450,9 +450,9 @@ def test_blank_lines_never_change_what_is_read(ls, eol):
     text = eol.join(ls) + eol
     if not text.strip():
         return
-    c1, f1, s1 = cornell.parse_rectangles(text, "x")
+    c1, f1, s1 = cornell_text.parse_rectangles(text, "x")
     kept = [i + 1 for i, ln in enumerate(ls) if ln.strip()]  # original numbers of kept lines
-    c2, f2, s2 = cornell.parse_rectangles(eol.join(ln for ln in ls if ln.strip()) + eol, "x")
+    c2, f2, s2 = cornell_text.parse_rectangles(eol.join(ln for ln in ls if ln.strip()) + eol, "x")
     np.testing.assert_array_equal(c1, c2)
     assert [kept[n - 1] for n in f2] == list(f1)
     assert [(kept[k.line - 1], k.reason.split(":")[-1]) for k in s2] == [
@@ -694,15 +694,21 @@ def test_original_style_keeps_each_line_ending(tmp_path):
     out = tmp_path / "out"
     cornell.write(ds, out, WriteOptions(cornell_style="original", images="none"))
     assert (out / "pcd0100cpos.txt").read_bytes() == data
-    # plain ignores them; a sample whose grasps changed gets Cornell's own layout
+    # plain ignores them; grasps built anew (no line_ends column) get Cornell's own layout
     cornell.write(ds, tmp_path / "plain", WriteOptions(images="none"))
     assert (tmp_path / "plain/pcd0100cpos.txt").read_bytes() == b"0 0\n4 0\n4 2\n0 2\n" + (
         b"10 10\n14 10\n14 12\n10 12\n"
     )
     (s,) = ds.samples
-    one = ds_of(s.with_grasps(s.grasps[:1]))
-    cornell.write(one, tmp_path / "one", WriteOptions(cornell_style="original", images="none"))
-    assert (tmp_path / "one/pcd0100cpos.txt").read_bytes() == b"0 0 \r\n4 0 \r\n4 2 \r\n0 2\r\n"
+    fresh = ds_of(s.with_grasps(GraspSet.from_corners(s.grasps.corners[:1])))
+    cornell.write(fresh, tmp_path / "new", WriteOptions(cornell_style="original", images="none"))
+    assert (tmp_path / "new/pcd0100cpos.txt").read_bytes() == b"0 0 \r\n4 0 \r\n4 2 \r\n0 2\r\n"
+    # a subset of the grasps read keeps the endings of its own lines (GraspSet.data)
+    for part, expect in ((slice(0, 1), data[:22]), (slice(1, 2), data[22:])):
+        one = ds_of(s.with_grasps(s.grasps[part]))
+        out = tmp_path / f"one{part.start}"
+        cornell.write(one, out, WriteOptions(cornell_style="original", images="none"))
+        assert (out / "pcd0100cpos.txt").read_bytes() == expect
 
 
 def test_original_style_writes_an_empty_file_read_empty(tmp_path):

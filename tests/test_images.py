@@ -15,7 +15,7 @@ from click.testing import CliRunner
 
 from graspdata import converters
 from graspdata.cli import main
-from graspdata.converters import cornell, jacquard, voc_xml
+from graspdata.converters import cornell, jacquard, voc_read
 from graspdata.converters import csv as gcsv
 from graspdata.converters.base import ReadOptions
 from graspdata.converters.images import OUTSIDE
@@ -223,15 +223,15 @@ def test_xml_path_outside_is_a_skip_not_a_copy(tmp_path):
     ds_dir = tmp_path / "ds"
     ds_dir.mkdir()
     (ds_dir / "a.xml").write_text(XML.format(filename="x", path=outside))
-    (s,), (skip,) = voc_xml.read_file(ds_dir / "a.xml", ds_dir, ReadOptions())
+    (s,), (skip,) = voc_read.read_file(ds_dir / "a.xml", ds_dir, ReadOptions())
     assert s.image is None
     assert_outside_skip(skip, outside)
-    (s,), skips = voc_xml.read_file(ds_dir / "a.xml", ds_dir, ALLOW)
+    (s,), skips = voc_read.read_file(ds_dir / "a.xml", ds_dir, ALLOW)
     assert s.image == outside and skips == []
     # a <path> that exists inside the dataset folder is used
     inside = png(ds_dir / "deep" / "x.png")
     (ds_dir / "b.xml").write_text(XML.format(filename="y", path=inside))
-    (s,), skips = voc_xml.read_file(ds_dir / "b.xml", ds_dir, ReadOptions())
+    (s,), skips = voc_read.read_file(ds_dir / "b.xml", ds_dir, ReadOptions())
     assert s.image == inside and skips == []
 
 
@@ -253,7 +253,7 @@ def test_symlinks_beside_the_annotation_per_format(tmp_path):
             assert OUTSIDE in k.reason and str(target) in k.reason
     (s,), skips = jacquard.read_file(ds_dir / "0_obj_grasps.txt", ds_dir, ReadOptions())
     assert s.mask is None and [k.reason.split()[0] for k in skips] == ["image", "mask"]
-    (s,), (skip,) = voc_xml.read_file(ds_dir / "v.xml", ds_dir, ReadOptions())
+    (s,), (skip,) = voc_read.read_file(ds_dir / "v.xml", ds_dir, ReadOptions())
     assert s.image is None
     assert_outside_skip(skip, ds_dir / "v.png")
     # an image folder that is a symlink to outside does not carry its target in
@@ -262,9 +262,9 @@ def test_symlinks_beside_the_annotation_per_format(tmp_path):
     (voc / "Annotations" / "t.xml").write_text(XML.format(filename="t", path=""))
     (voc / "JPEGImages").symlink_to(target.parent, target_is_directory=True)
     for root in (voc, voc / "Annotations"):
-        (s,), (skip,) = voc_xml.read_file(voc / "Annotations" / "t.xml", root, ReadOptions())
+        (s,), (skip,) = voc_read.read_file(voc / "Annotations" / "t.xml", root, ReadOptions())
         assert s.image is None and OUTSIDE in skip.reason
-        (s,), _ = voc_xml.read_file(voc / "Annotations" / "t.xml", root, ALLOW)
+        (s,), _ = voc_read.read_file(voc / "Annotations" / "t.xml", root, ALLOW)
         assert s.image == voc / "JPEGImages" / "t.png"
 
 

@@ -10,8 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from graspdata.cli import main
+from graspdata.converters.pointcloud import cloud_to_depth, find_clouds, inpaint_holes, read_pcd
 from graspdata.errors import DataError
-from graspdata.pointcloud import cloud_to_depth, find_clouds, inpaint_holes, read_pcd
 
 HEADER = """# .PCD v.7 - Point Cloud Data file format
 FIELDS x y z rgb index

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from graspdata import converters
 from graspdata.cli import main
-from graspdata.pointcloud import encode_tiff_float
+from graspdata.converters.pointcloud import encode_tiff_float
 from graspdata.synth import SHAPES, make_scene, scene_rng, scenes
 
 

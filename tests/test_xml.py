@@ -24,7 +24,7 @@ from lxml import etree
 
 from graspdata import converters
 from graspdata.cli import main
-from graspdata.converters import labelimg2, rolabelimg, voc_xml
+from graspdata.converters import labelimg2, rolabelimg, voc_read, voc_write, xmlsafe
 from graspdata.converters.base import ReadOptions, WriteOptions
 from graspdata.converters.numbers import plain_decimals
 from graspdata.dataset import Dataset, Sample
@@ -130,7 +130,7 @@ def circ(a: float, b: float, period: float) -> float:
 
 
 def read_one(path: Path, **opts) -> tuple[Sample, list]:
-    samples, skips = voc_xml.read_file(path, path.parent, ReadOptions(**opts))
+    samples, skips = voc_read.read_file(path, path.parent, ReadOptions(**opts))
     assert len(samples) == 1
     return samples[0], skips
 
@@ -221,7 +221,7 @@ def test_corpus_every_file_reads_with_its_counts(corpus):
     found = sorted(
         str(p.relative_to(corpus))
         for d in ("labelimg2", "rolabelimg")
-        for p in voc_xml.find(corpus / d)
+        for p in voc_read.find(corpus / d)
     )
     assert found == sorted(CORPUS_COUNTS)
     for rel, (n_ro, n_bb) in CORPUS_COUNTS.items():
@@ -230,7 +230,7 @@ def test_corpus_every_file_reads_with_its_counts(corpus):
         (s,), skips = reader.read_file(corpus / rel, corpus, ReadOptions())
         assert skips == [], rel
         assert len(s.grasps) == n_ro + n_bb, rel
-        assert int(s.meta["bndbox"].sum()) == n_bb, rel
+        assert int(s.grasps.data["bndbox"].sum()) == n_bb, rel
         assert s.meta["dialect"] == dialect
         # a file without objects shows no dialect: it reads as its folder's (reader's)
         shown = dialect if n_ro + n_bb else None
@@ -299,7 +299,7 @@ def test_corpus_metadata_of_demo3(corpus):
     m = s.meta
     assert m["verified"] is True and m["folder"] == "demo" and m["filename"] == "demo3"
     assert m["path"] == "/Users/haoyou/Codes/labelImg/demo/demo3.jpg" and m["depth"] == 3
-    assert m["bndbox"].tolist() == [True, True, False, False]
+    assert s.grasps.data["bndbox"].tolist() == [True, True, False, False]
     assert list(s.grasps.name) == ["dog", "cat", "person", "tv"]
     # dog: <bndbox> 354 162 499 269 → corners as the box's own, θ = 0.
     g = s.grasps[0]
@@ -459,7 +459,7 @@ def test_both_boxes_in_one_object_reads_robndbox(tmp_path):
     p.write_text(text)
     s, _ = read_one(p)
     assert np.allclose(s.grasps.params[0], [100, 50, 40, 20, 0.5])
-    assert s.meta["bndbox"].tolist() == [False]
+    assert s.grasps.data["bndbox"].tolist() == [False]
 
 
 # -- round trips (properties) ------------------------------------------------------------------
@@ -518,7 +518,7 @@ def test_round_trip_xml_to_xml(objs, src, dst, verified):
         s2, skips2 = read_one(out)
         # graspdata's LabelImg2 output carries <type> too; <extra/> still marks it LabelImg2
         assert skips2 == [] and labelimg2.dialect_of(out) == (dst if objects else None)
-        assert s2.meta["difficult"].tolist() == [d for *_, d in objects]
+        assert s2.grasps.data["difficult"].tolist() == [d for *_, d in objects]
         assert s2.meta["verified"] == verified
         assert np.allclose(s2.grasps.params[:, :4], s.grasps.params[:, :4], atol=1e-6)
         assert all(
@@ -559,7 +559,7 @@ def test_round_trip_with_options(objs, unit, edge):
         )
         # Axis-aligned boxes stay <bndbox> along w; along h their XML corners start at
         # (xmin, ymax) (p0→p1 points up), which only a <robndbox> can say.
-        kinds = ["bndbox" if b else "robndbox" for b in s2.meta["bndbox"]]
+        kinds = ["bndbox" if b else "robndbox" for b in s2.grasps.data["bndbox"]]
         assert kinds == [k if edge == "w" else "robndbox" for k, *_ in objects]
 
 
@@ -787,9 +787,9 @@ def test_image_headers(tmp_path):
         ("g.png", np.zeros((7, 9), np.uint16), 1),
     ):
         cv2.imwrite(str(tmp_path / name), img)
-        assert voc_xml.image_header(tmp_path / name) == (9, 7, depth), name
+        assert voc_write.image_header(tmp_path / name) == (9, 7, depth), name
     (tmp_path / "e.png").write_bytes(b"not an image")
-    assert voc_xml.image_header(tmp_path / "e.png") is None
+    assert voc_write.image_header(tmp_path / "e.png") is None
 
 
 def test_unknown_size_is_noted(tmp_path):
@@ -1108,14 +1108,14 @@ def test_xxe_through_the_command_writes_nothing(tmp_path):
 
 
 def _parse_with_deadline(path: Path, fifo: Path, seconds: float = 20.0):
-    """voc_xml.parse(path) in a thread; if it is still blocked after ``seconds`` (opening the
+    """xmlsafe.parse(path) in a thread; if it is still blocked after ``seconds`` (opening the
     FIFO waits for a writer forever), open the FIFO's other end to release it. Returns
     (finished in time, the exception raised)."""
     out: list = []
 
     def run():
         try:
-            voc_xml.parse(path)
+            xmlsafe.parse(path)
             out.append(None)
         except Exception as e:  # noqa: BLE001 - handed to the test
             out.append(e)
@@ -1240,6 +1240,6 @@ def test_missing_names_are_written_as_grasp(tmp_path):
 def test_corrupt_jpeg_header_is_no_size(tmp_path):
     p = tmp_path / "x.jpg"
     p.write_bytes(b"\xff\xd8\xff\xe0\x00\x00" + b"\x00" * 20)  # segment length 0
-    assert voc_xml.image_header(p) is None
+    assert voc_write.image_header(p) is None
     p.write_bytes(b"\xff\xd8\xff\xe0\x00\x10")  # truncated
-    assert voc_xml.image_header(p) is None
+    assert voc_write.image_header(p) is None
