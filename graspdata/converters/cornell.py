@@ -12,6 +12,9 @@ The writer writes the kept corners; ``naming="cornell"`` lays the output out for
 GR-ConvNet loaders (``ROOT/01/pcdNNNN{cpos.txt,r.png,d.tiff}`` and ``mapping.csv``), re-encoding
 images to 8-bit RGB PNG and depth to uncompressed float32 TIFF where the source is not already.
 It cannot convert depth units: values are kept as they are, only the dtype becomes float32.
+
+The text format is :mod:`.cornell_text`, which files make a sample :mod:`.cornell_layout`, the
+re-encoding of images :mod:`.cornell_images`.
 """
 
 from __future__ import annotations
