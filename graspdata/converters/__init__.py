@@ -69,10 +69,8 @@ def detect(path: Path, sniff_limit: int = 5) -> str:
     if {"labelimg2", "rolabelimg"} <= set(found):
         # Same files seen by both XML readers: the first 50 files whose objects show a dialect
         # decide (files without objects do not; with none deciding, LabelImg2).
-        from .voc_read import dialect_of
-        from .voc_read import find as find_xml
-
-        shown = (d for d in map(dialect_of, find_xml(path)) if d is not None)
+        xml = get("labelimg2")
+        shown = (d for d in map(xml.dialect_of, xml.find(path)) if d is not None)
         dialects = Counter(islice(shown, 50))
         found.pop("rolabelimg" if dialects["labelimg2"] >= dialects["rolabelimg"] else "labelimg2")
     if len(found) == 1:
