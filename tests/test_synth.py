@@ -10,7 +10,7 @@ from conftest import tree
 
 from graspdata import converters
 from graspdata.cli import main
-from graspdata.pointcloud import encode_tiff_float
+from graspdata.converters.pointcloud import encode_tiff_float
 from graspdata.synth import SHAPES, make_scene, scene_rng, scenes
 
 
