@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
+from ..imageio import read_image, write_image
 from .imageinfo import read_header
 from .images import place_file
 
@@ -45,12 +46,10 @@ def _tiff_info(path: Path) -> tuple[int, int, int, int] | None:
 
 
 def _encode_rgb(src: Path, dst: Path) -> tuple[int, int]:
-    """Re-encode any image cv2 reads as an 8-bit 3-channel PNG; returns its (w, h)."""
+    """Re-encode any image OpenCV reads as an 8-bit 3-channel PNG; returns its (w, h)."""
     import cv2
 
-    img = cv2.imread(str(src), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise DataError("cannot decode image", src)
+    img = read_image(src)
     if img.dtype == np.uint16:
         img = np.round(img / 257.0).astype(np.uint8)
     elif img.dtype != np.uint8:
@@ -60,27 +59,21 @@ def _encode_rgb(src: Path, dst: Path) -> tuple[int, int]:
     if img.ndim == 3 and img.shape[2] == 1:
         img = img[..., 0]
     if img.ndim == 2:
-        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2RGB)
     elif img.shape[2] == 4:
-        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+        img = cv2.cvtColor(img, cv2.COLOR_RGBA2RGB)
     dst.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(dst), img):
-        raise DataError("cannot write image", dst)
+    write_image(dst, img)
     return img.shape[1], img.shape[0]
 
 
 def _encode_depth(src: Path, dst: Path) -> None:
     """Re-encode a depth image as an uncompressed float32 TIFF (values kept)."""
-    import cv2
-
-    d = cv2.imread(str(src), cv2.IMREAD_UNCHANGED)
-    if d is None:
-        raise DataError("cannot decode depth image", src)
+    d = read_image(src, "depth image")
     if d.ndim == 3:
         d = d[..., 0]
     dst.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(dst), d.astype(np.float32), [cv2.IMWRITE_TIFF_COMPRESSION, 1]):
-        raise DataError("cannot write depth image", dst)
+    write_image(dst, d.astype(np.float32))
 
 
 def place_image(src: Path, dst: Path, mode: str, cornell: bool) -> tuple[bool, tuple | None]:

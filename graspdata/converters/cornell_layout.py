@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import Skip
+from ..imageio import DEPTH_EXTS, IMAGE_EXTS
 from .base import ReadOptions, walk_files
 from .images import locate
 
@@ -23,8 +24,6 @@ _NEG = re.compile(r"(.+)cneg\.txt")
 _IVALAB = re.compile(r"(.+)_annotations\.txt")
 CLOUD_NAME = re.compile(r"pcd\d+\.txt")
 CORNELL_ID = re.compile(r"pcd\d+")
-_IMAGE_EXTS = (".png", ".jpg", ".jpeg")
-_DEPTH_EXTS = (".tiff", ".tif", ".png")
 CORNELL_SIZE = (640, 480)  # the loaders' assumption (GG-CNN / GR-ConvNet crop at it)
 
 
@@ -113,8 +112,8 @@ def _layout(
         return (
             "cornell",
             stem,
-            look(f"{stem}r", _IMAGE_EXTS),
-            look(f"{stem}d", _DEPTH_EXTS, what="depth image"),
+            look(f"{stem}r", IMAGE_EXTS),
+            look(f"{stem}d", DEPTH_EXTS, what="depth image"),
             Path(neg) if os.path.isfile(neg) else None,
         )
     if k == "ivalab":
@@ -123,15 +122,15 @@ def _layout(
         return (
             "ivalab",
             sid,
-            look(base, _IMAGE_EXTS),
-            look(f"{sid}d", _DEPTH_EXTS, what="depth image") if sid != base else None,
+            look(base, IMAGE_EXTS),
+            look(f"{sid}d", DEPTH_EXTS, what="depth image") if sid != base else None,
             None,
         )
     stem = path.stem
     return (
         "ocid",
         stem,
-        look(stem, _IMAGE_EXTS, "rgb"),
-        look(stem, _DEPTH_EXTS, "depth", "depth image"),
+        look(stem, IMAGE_EXTS, "rgb"),
+        look(stem, DEPTH_EXTS, "depth", "depth image"),
         None,
     )

@@ -21,12 +21,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import DataError, Skip
+from ..imageio import IMAGE_EXTS
 
 if TYPE_CHECKING:
     from ..dataset import Dataset
     from .base import ReadOptions
 
-IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
 _TRY_EXTS = IMAGE_EXTS + tuple(e.upper() for e in IMAGE_EXTS)
 IMAGE_FOLDERS = ("JPEGImages", "Images", "images")
 OUTSIDE = "outside the dataset folder"  # in every such Skip's reason (the CLI adds its hint)

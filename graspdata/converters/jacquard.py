@@ -20,6 +20,7 @@ import numpy as np
 from .. import angles
 from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip
+from ..imageio import encode_image, read_image
 from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
 from ..schema import GraspSet, corners_from_params
 from .base import (
@@ -199,15 +200,7 @@ def _is_png(path: Path) -> bool:
 
 
 def _reencode(src: Path, dst: Path, ext: str) -> None:
-    import cv2
-
-    img = cv2.imread(str(src), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise DataError("image cannot be decoded", src)
-    ok, buf = cv2.imencode(ext, img)
-    if not ok:
-        raise DataError(f"image cannot be encoded as {ext}", src)
-    atomic_write_bytes(dst, buf.tobytes())
+    atomic_write_bytes(dst, encode_image(read_image(src), ext))
 
 
 def _place(src: Path | None, dst: Path, mode: str, ext: str, notes: set[str]) -> int:
