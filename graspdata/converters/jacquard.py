@@ -20,9 +20,10 @@ import numpy as np
 from .. import angles
 from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip
+from ..geometry import RECT_TOL, corners_from_params
 from ..imageio import encode_image, read_image
 from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
-from ..schema import GraspSet, corners_from_params
+from ..schema import GraspSet
 from .base import (
     TOO_LARGE,
     ReadOptions,
@@ -53,7 +54,6 @@ DATA: tuple[str, ...] = ()
 SUFFIX = "_grasps.txt"
 DEPTH_SUFFIXES = ("_perfect_depth.tiff", "_stereo_depth.tiff")
 # Kept corners further than this (px) from their first-edge rectangle are "not a rectangle".
-RECT_TOL = 1e-6
 _SNIFF_LINES = 5
 
 

@@ -22,6 +22,7 @@ from lxml import etree
 
 from ..dataset import Sample
 from ..errors import DataError, Skip, UsageError
+from ..geometry import corners_from_params
 from ..schema import GraspSet, wrap_pi
 from .base import (
     TOO_LARGE,
@@ -373,21 +374,11 @@ def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip])
     return ok
 
 
-# Corner signs along u (w/2) and v (h/2) for p0..p3: docs/conventions.md §1, the tools' own formula.
-_SU = np.array([-1.0, 1.0, 1.0, -1.0])
-_SV = np.array([-1.0, -1.0, 1.0, 1.0])
-
-
 def tool_corners(cx, cy, w, h, a) -> np.ndarray:
     """(N, 4, 2) corners as LabelImg2 / roLabelImg build them from (cx, cy, w, h, α):
-    p0 = (cx − w/2·cosα + h/2·sinα, cy − w/2·sinα − h/2·cosα), and likewise."""
-    c, s = np.cos(a), np.sin(a)
-    hw, hh = (w / 2)[:, None], (h / 2)[:, None]
-    du, dv = hw * _SU, hh * _SV
-    out = np.empty((len(cx), 4, 2))
-    out[:, :, 0] = cx[:, None] + du * c[:, None] - dv * s[:, None]
-    out[:, :, 1] = cy[:, None] + du * s[:, None] + dv * c[:, None]
-    return out
+    p0 = (cx − w/2·cosα + h/2·sinα, cy − w/2·sinα − h/2·cosα), and likewise, which is the
+    grasp schema's own formula with θ = α."""
+    return corners_from_params(cx, cy, w, h, a)
 
 
 def _grasps(

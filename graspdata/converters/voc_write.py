@@ -17,6 +17,7 @@ import numpy as np
 
 from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
+from ..geometry import RECT_TOL
 from ..outputs import atomic_write_bytes, safe_join
 from ..schema import GraspSet
 from .base import WriteOptions, WriteReport, source_of
@@ -38,7 +39,6 @@ DATA = ("bndbox", "difficult", "truncated")
 
 DECIMALS = 10  # places written for robndbox values (the tools write 4–6; 10 keeps
 # chains through other formats within 1e-6 px at any box size)
-RECT_TOL = 1e-5  # px: kept corners further than this from the written rectangle → a note
 
 # ---------------------------------------------------------------------------------------------
 # writing
