@@ -93,9 +93,14 @@ class GraspSet:
     @classmethod
     def _build(cls, corners, params, label, name, score, sample, data) -> GraspSet:
         n = corners.shape[0]
+        x, y, w, h, theta = params
         return cls(
             corners,
-            *params,
+            x,
+            y,
+            w,
+            h,
+            theta,
             label=_column(label, n, bool, POSITIVE),
             name=_column(name, n, object, ""),
             score=_column(score, n, np.float64, np.nan),

@@ -76,8 +76,9 @@ def _detect(path: Path, sniff_limit: int = 5) -> tuple[str, list[Path]]:
     if {"labelimg2", "rolabelimg"} <= set(found):
         # Same files seen by both XML readers: the first 50 files whose objects show a dialect
         # decide (files without objects do not; with none deciding, LabelImg2).
-        xml = get("labelimg2")
-        shown = (d for d in map(xml.dialect_of, found["labelimg2"]) if d is not None)
+        from .voc_read import dialect_of
+
+        shown = (d for d in map(dialect_of, found["labelimg2"]) if d is not None)
         dialects = Counter(islice(shown, 50))
         found.pop("rolabelimg" if dialects["labelimg2"] >= dialects["rolabelimg"] else "labelimg2")
     if len(found) == 1:

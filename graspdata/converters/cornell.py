@@ -59,7 +59,7 @@ __all__ = ["NAME", "find", "read_file", "sniff", "write"]
 def sniff(path: Path) -> bool:
     """True when the first non-blank lines (up to 8) are each two numbers (or NaN)."""
     lines = head_lines(path)
-    return bool(lines) and all(PAIR.fullmatch(s) for s in lines)
+    return lines is not None and bool(lines) and all(PAIR.fullmatch(s) for s in lines)
 
 
 # -- reading --------------------------------------------------------------------------------
@@ -112,19 +112,19 @@ def _read_pair(
     that were empty (file → "positive grasps" / "negative grasps")."""
     parts: list[tuple[Path, bool, Rectangles]] = []
     empty: dict[str, str] = {}
-    for f, label in ((pos, True), (neg, False)):
+    for f, positive in ((pos, True), (neg, False)):
         if f is None:
             continue
         r = read_corners(f, edge)
         if not len(r.corners) and not r.skips:
-            empty[str(f)] = _KIND[label]
-        parts.append((f, label, r))
+            empty[str(f)] = _KIND[positive]
+        parts.append((f, positive, r))
     if not parts:
         no_ends = {"line_ends": np.zeros((0, 4), object)}
         return GraspSet.from_corners(np.zeros((0, 4, 2)), data=no_ends), [], empty
     if len(parts) == 1:
         ((_, lab, r),) = parts
-        corners, label, ends = r.corners, lab, r.ends
+        corners, label, ends = r.corners, np.full(len(r.corners), lab), r.ends
     else:
         corners = np.concatenate([r.corners for *_, r in parts])
         label = np.concatenate([np.full(len(r.corners), lab) for _, lab, r in parts])

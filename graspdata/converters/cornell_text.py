@@ -63,8 +63,8 @@ def parse_lines(batches: Iterable[list[str]], file: str | Path) -> Rectangles:
         idx = np.arange(start, start + len(lines))
         start += len(lines)
         if "" in bodies:  # blank lines are dropped; the others keep their numbers
-            keep = [i for i, b in enumerate(bodies) if b]
-            bodies, tails, idx = [bodies[i] for i in keep], [tails[i] for i in keep], idx[keep]
+            kept = [i for i, b in enumerate(bodies) if b]
+            bodies, tails, idx = [bodies[i] for i in kept], [tails[i] for i in kept], idx[kept]
         v = _plain_pairs(bodies)
         if v is None:  # some line is not a plain pair: line by line, to name it
             v = _pairs_line_by_line(bodies, idx, why)

@@ -222,7 +222,9 @@ def read_file(
 
     samples: list[Sample] = []
     skips: list[Skip] = []
-    codes, uniques = pd.factorize(np.where(sample == "", None, sample), use_na_sentinel=True)
+    ids = sample.copy()
+    ids[sample == ""] = None  # no id: factorize's missing value
+    codes, uniques = pd.factorize(ids, use_na_sentinel=True)
     order = np.argsort(codes, kind="stable")
     bounds = np.searchsorted(codes[order], np.arange(len(uniques) + 1))
     groups = [order[bounds[k] : bounds[k + 1]] for k in range(len(uniques))]

@@ -16,7 +16,6 @@ import os
 import shutil
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import replace
-from itertools import chain
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -118,7 +117,7 @@ def pick(
             return Path(c), None
         if allowed is None:
             allowed = allowed_folders(root, opts.images_dir, siblings)
-        if is_inside(c, allowed):
+        if is_inside(Path(c), allowed):
             return Path(c), None
         outside = outside or Path(c)
     if outside is None:
@@ -143,7 +142,7 @@ def locate(
 ) -> tuple[Path | None, Skip | None]:
     """:func:`pick` over :func:`search`: the file one of ``names`` names, where the rule finds
     it. ``root`` None means the annotation's folder."""
-    root = root if root is not None else os.path.dirname(annotation) or "."
+    root = Path(root) if root is not None else Path(os.path.dirname(annotation) or ".")
     cands = search(annotation, root, opts, names, siblings)
     return pick(cands, annotation, root, opts, what, siblings)
 
@@ -163,7 +162,7 @@ def voc_image(
     names = [*(image_names(filename) if filename else []), *image_names(annotation.stem)]
     names = list(dict.fromkeys(names))
     given = [annotation.parent / path_text.strip()] if path_text and path_text.strip() else []
-    cands = chain(search(annotation, root, opts, names), given)
+    cands: list[str | Path] = [*search(annotation, root, opts, names), *given]
     return pick(cands, annotation, root, opts)
 
 
@@ -176,7 +175,10 @@ def csv_image(
     annotation = Path(annotation)
     root = Path(root) if root is not None else annotation.parent
     named = Path(cell) if os.path.isabs(cell) else annotation.parent / cell
-    cands = chain([named], search(annotation, root, opts, [Path(cell.replace("\\", "/")).name]))
+    cands: list[str | Path] = [
+        named,
+        *search(annotation, root, opts, [Path(cell.replace("\\", "/")).name]),
+    ]
     found, skip = pick(cands, annotation, root, opts, f"sample {sample!r} image")
     if found is None and skip is None and not os.path.exists(named):
         return named, None

@@ -356,7 +356,7 @@ def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip])
                     el.sourceline,
                 )
     ok = finite & pos
-    for i in np.flatnonzero(~ok):
+    for i in np.flatnonzero(~ok).tolist():
         x, keys, tag = (
             arr[i],
             (_BB_KEYS if bb[i] else _RO_KEYS),

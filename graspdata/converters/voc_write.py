@@ -221,6 +221,7 @@ def write(
 
         xml_path, image_name = _names(s, out, opts.images != "none", dialect, placed, taken)
         if image_name is not None:
+            assert s.image is not None  # _names gives an image name only for an image
             dst = xml_path.parent / image_name
             if dst not in placed:
                 if place_file(Path(s.image), dst, opts.images):
