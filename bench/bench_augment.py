@@ -100,7 +100,7 @@ def pool_startup() -> float:
     """Seconds until two `graspdata augment` workers (fork server, albumentations preloaded)
     have answered: the fixed cost -j 2 pays before its first sample."""
     from graspdata.augment import DefaultPipeline
-    from graspdata.augment.run import _init_worker, _mp_context
+    from graspdata.jobs.augment import _init_worker, _mp_context
 
     t = time.perf_counter()
     with ProcessPoolExecutor(

@@ -1,5 +1,6 @@
-"""Reading predicted grasps: the predictions JSON file, or a dataset folder in any format read by
-graspdata, and matching its images to the ground truth's samples.
+"""Predicted grasps: reading and writing the predictions JSON file, reading a dataset folder in
+any format read by graspdata as predictions, and matching its images to the ground truth's
+samples.
 
 The JSON file (``docs/score.md``)::
 
@@ -21,8 +22,11 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +34,9 @@ from . import angles
 from .dataset import Dataset
 from .errors import DataError
 from .schema import GraspSet
+
+if TYPE_CHECKING:
+    from .pose import Poses
 
 TOP_KEYS = {"predictions", "angle_convention", "meta"}
 ENTRY_KEYS = {"image", "grasps"}
@@ -130,7 +137,7 @@ def _entry(path: Path, i: int, item, conv: str, default_jaw: float | None) -> En
                 raise DataError(f"{at}: missing field {f!r}", path)
         if "h" not in g and default_jaw is None:
             raise DataError(
-                f"{at}: missing field 'h' (give --default-jaw RATIO for h = RATIO·w; "
+                f"{at}: missing field 'h' (give `default_jaw=RATIO` for h = RATIO·w; "
                 "the GG-CNN family uses 0.5)",
                 path,
             )
@@ -160,6 +167,54 @@ def _entry(path: Path, i: int, item, conv: str, default_jaw: float | None) -> En
     w, h, theta = angles.box_from(conv, a["w"], h, a["theta"])
     g = GraspSet.from_params(a["x"], a["y"], w, h, theta, score=a["score"])
     return Entry(image, g, where)
+
+
+def to_json(
+    preds: Mapping[str, GraspSet],
+    poses: Mapping[str, Poses] | None = None,
+    frame: str = "camera",
+) -> dict:
+    """The predictions document of ``preds`` (image id → grasps with scores). With ``poses``
+    (image id → one pose row a grasp), each grasp gets its "pose" (null where it has none)
+    and ``meta.pose`` states the ``frame`` and how many grasps have no pose, by reason."""
+    entries = []
+    for sid, g in preds.items():
+        rows = [
+            {
+                "x": float(g.x[i]),
+                "y": float(g.y[i]),
+                "w": float(g.w[i]),
+                "h": float(g.h[i]),
+                "theta": float(g.theta[i]),
+                "score": float(g.score[i]),
+            }
+            for i in range(len(g))
+        ]
+        if poses is not None:
+            for i, row in enumerate(rows):
+                row["pose"] = poses[sid].to_json(i)
+        entries.append({"image": sid, "grasps": rows})
+    doc: dict = {"predictions": entries}
+    if poses is not None:
+        doc["meta"] = {"pose": {"frame": frame, "without_pose": without_pose(poses)}}
+    return doc
+
+
+def without_pose(poses: Mapping[str, Poses]) -> dict[str, int]:
+    """Grasps without a pose, by reason (in the order first met)."""
+    return dict(Counter(r for p in poses.values() for r in p.reason if r))
+
+
+def write(
+    path: Path,
+    preds: Mapping[str, GraspSet],
+    poses: Mapping[str, Poses] | None = None,
+    frame: str = "camera",
+) -> None:
+    """Write the predictions JSON file (:func:`to_json`) atomically."""
+    from .outputs import atomic_write_text
+
+    atomic_write_text(Path(path), json.dumps(to_json(preds, poses, frame), indent=1) + "\n")
 
 
 # -- a dataset folder --------------------------------------------------------------------------
@@ -225,7 +280,7 @@ def match(
                 "a sample id or an image file name is expected)"
             )
             if not ignore_unknown:
-                raise DataError(msg + "; use --ignore-unknown to only warn", preds.source)
+                raise DataError(msg + "; use `ignore_unknown=True` to only warn", preds.source)
             warnings.append(msg + "; ignored")
             continue
         if sid in owner:

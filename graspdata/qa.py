@@ -188,7 +188,7 @@ CODES = {
     "size-mismatch": "the image is not the size the annotation states",
     "centre-outside": "a grasp centre lies outside the image",
     "degenerate": "zero-area or degenerate grasp (w or h below 1 px, or quad area below 1 px²)",
-    "not-rectangle": "a kept quad is further than --tolerance px from a rectangle",
+    "not-rectangle": "a kept quad is further than `tolerance` px from a rectangle",
     "duplicate": "the same grasp (same label) appears more than once in a sample",
     "near-duplicate": "every corner within NEAR_PX of another grasp's (same label and sample)",
     "wh-swapped": "w/h order against the dataset's majority (a convention mix-up?)",
@@ -239,7 +239,7 @@ def _read_failure(f: Path, e: DataError, fmt: str, opts) -> Problem:
                 "degrees-in-radians",
                 str(f),
                 f"<angle> {value:g} is above 2π: the file holds degrees? (read it with "
-                "--angle-unit deg)",
+                "`angle_unit='deg'`)",
                 line,
             )
     return Problem(ERROR, "unreadable-annotation", e.file or str(f), e.message, e.line)
@@ -545,7 +545,7 @@ def _angle_units(s: Sample, unit: str, fmt: str) -> tuple[str, str] | None:
             return (
                 "degrees-in-radians",
                 f"every angle is a whole number ({vals}): degrees in a radians file? (read it "
-                "with --angle-unit deg)",
+                "with `angle_unit='deg'`)",
             )
     else:
         deg = np.rad2deg(raw)
@@ -554,7 +554,7 @@ def _angle_units(s: Sample, unit: str, fmt: str) -> tuple[str, str] | None:
             return (
                 "radians-in-degrees",
                 f"every angle read as degrees is at most 2π (largest {nz.max():.3g}°): radians "
-                "in a file read with --angle-unit deg?",
+                "in a file read with `angle_unit='deg'`?",
             )
     return None
 

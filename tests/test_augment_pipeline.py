@@ -306,7 +306,7 @@ def test_sample_seed_is_stable_across_processes():
 def test_no_torch_import_and_no_update_check():
     """albumentations would import torch (when installed) and ask pypi.org for updates."""
     code = (
-        "import os, sys, graspdata.augment, graspdata.augment.run; "
+        "import os, sys, graspdata.augment, graspdata.jobs.augment; "
         "print('torch' in sys.modules, os.environ.get('NO_ALBUMENTATIONS_UPDATE'))"
     )
     env = {k: v for k, v in os.environ.items() if k != "NO_ALBUMENTATIONS_UPDATE"}

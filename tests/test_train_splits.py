@@ -46,7 +46,7 @@ def test_object_ids_from_csv(tmp_path):
     assert object_ids(_samples(["pcd0000", "pcd0001"]), f) == ["mug", "mug"]
     with pytest.raises(DataError, match="1 samples have no object, e.g. 'pcd0002'"):
         object_ids(_samples(["pcd0000", "pcd0002"]), f)
-    with pytest.raises(UsageError, match="does not match --object-regex"):
+    with pytest.raises(UsageError, match="does not match `object_regex`"):
         object_ids(_samples(["pcd0000"]))
 
 
@@ -54,7 +54,7 @@ def test_bad_fold_numbers():
     s = _samples(["a", "b", "c"])
     with pytest.raises(UsageError, match="3 images cannot make 5 folds"):
         kfold(s, "image", 5, 0)
-    with pytest.raises(UsageError, match="--fold must be in 0..2"):
+    with pytest.raises(UsageError, match="`fold` must be in 0..2"):
         kfold(s, "image", 3, 3)
     assert kfold(s, "none", 5, 0) == ([0, 1, 2], [])
 

@@ -165,7 +165,7 @@ def from_dict(data: dict, source: str = "pipeline") -> FixedPipeline:
     if "transform" not in data:
         raise UsageError(
             f"{source}: not an albumentations pipeline (no 'transform' key; write it with "
-            "A.to_dict or `graspdata augment --print-pipeline`)"
+            "A.to_dict or A.save)"
         )
     try:
         obj = A.from_dict(data)

@@ -16,11 +16,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "augment": ("graspdata.cli.augment:augment", "Augment images together with their grasps."),
     "stats": ("graspdata.cli.qa:stats", "Summarise a dataset: counts, sizes, angles."),
     "validate": ("graspdata.cli.qa:validate", "List every problem in a dataset, with its file."),
-    "draw": ("graspdata.cli.qa:draw", "Draw grasps (and predictions) on the images."),
+    "draw": ("graspdata.cli.draw:draw", "Draw grasps (and predictions) on the images."),
     "synth": ("graspdata.cli.synth:synth", "Make a synthetic dataset with known grasps."),
     "cornell": ("graspdata.cli.cornell:cornell", "Cornell helpers (depth from point clouds)."),
     "train": ("graspdata.cli.train:train", "Train the reference G-RCenterNet detector."),
-    "predict": ("graspdata.cli.train:predict", "Predict grasps with a trained checkpoint."),
+    "predict": ("graspdata.cli.predict:predict", "Predict grasps with a trained checkpoint."),
     "export": ("graspdata.cli.export:export", "Export a trained checkpoint to ONNX."),
 }
 

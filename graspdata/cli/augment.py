@@ -10,7 +10,6 @@ import click
 from .. import converters
 from ..errors import UsageError
 from ..limits import MAX_IMAGE_SIDE
-from ..outputs import check_src_dst
 from .common import echo_json, handle_errors, jobs_option, json_option, read_options
 
 _FORMATS = click.Choice(list(converters.FORMATS))
@@ -141,9 +140,9 @@ def augment(
     scaling, then blur or sharpen. DST appears whole or not at all.
     """
     from ..augment import DefaultPipeline, load_pipeline
-    from ..augment.run import augment_dataset, start_workers_early
+    from ..jobs.augment import AugmentOptions
+    from ..jobs.augment import augment as run
 
-    check_src_dst(src, dst)
     given = {k: v for k, v in default_opts.items() if k in _DEFAULT_ONLY and v is not None}
     if pipeline_file is not None:
         if given:
@@ -154,32 +153,16 @@ def augment(
         if "crop" in given:
             given["crop"] = _crop(given["crop"])
         pipeline = DefaultPipeline(**given)
-
-    start_workers_early(jobs)
-    ds = converters.read(src, src_fmt, read_opts, jobs=jobs)
-    show = sys.stderr.isatty() if progress is None else progress
-    bar = None
-    if show and len(ds) > 1:
-        bar = click.progressbar(length=len(ds), label="augmenting", file=sys.stderr)
-        bar.__enter__()
+    opts = AugmentOptions(
+        src, dst, pipeline, copies, seed, src_fmt, dst_fmt, read_opts, jobs, overwrite
+    )
+    bar = _Bar(sys.stderr.isatty() if progress is None else progress)
     try:
-        rep = augment_dataset(
-            ds,
-            dst,
-            pipeline,
-            copies,
-            seed,
-            dst_fmt,
-            jobs,
-            overwrite,
-            str(src),
-            progress=bar.update if bar is not None else None,
-        )
+        rep = run(opts, bar)
     finally:
-        if bar is not None:
-            bar.__exit__(None, None, None)
+        bar.close()
     if as_json:
-        echo_json(rep.as_dict())
+        echo_json(rep.to_dict())
         return
     click.echo(
         f"{rep.samples_in} samples × {rep.copies} cop{'y' if rep.copies == 1 else 'ies'} → "
@@ -193,3 +176,22 @@ def augment(
         click.echo(f"{rep.write_skipped} grasps the {rep.to_format} format cannot store")
     for note in rep.notes:
         click.echo(f"note: {note}")
+
+
+class _Bar:
+    """The job's progress as a click progress bar on stderr (when ``show`` and there is more
+    than one sample)."""
+
+    def __init__(self, show: bool):
+        self.show, self.bar = show, None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None and self.show and total > 1:
+            self.bar = click.progressbar(length=total, label="augmenting", file=sys.stderr)
+            self.bar.__enter__()
+        if self.bar is not None:
+            self.bar.update(done - self.bar.pos)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)

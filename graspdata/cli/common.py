@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import re
 import signal
 import sys
 import threading
@@ -43,7 +44,7 @@ def handle_errors(fn: Callable) -> Callable:
                 signum = getattr(e, "signum", signal.SIGINT)
                 click.echo(f"error: interrupted ({signal.Signals(signum).name})", err=True)
                 sys.exit(128 + signum)
-        click.echo(f"error: {err}", err=True)
+        click.echo(f"error: {flag_text(str(err))}", err=True)
         sys.exit(EXIT_USAGE if isinstance(err, UsageError) else EXIT_DATA)
 
     return wrapper
@@ -68,6 +69,20 @@ def _signals_raise() -> Iterator[None]:
             signal.signal(s, h)
 
 
+def echo_progress(template: str, parts: int, quiet: bool = False):
+    """A job's ``progress(done, total)`` callback that prints ``template.format(done=,
+    total=)`` to stderr about ``parts`` times (every time for ``parts`` 0); None if ``quiet``."""
+    if quiet:
+        return None
+
+    def show(done: int, total: int) -> None:
+        step = max(1, total // parts) if parts else 1
+        if done % step == 0 or done == total:
+            click.echo(template.format(done=done, total=total), err=True)
+
+    return show
+
+
 def echo_json(obj: Any) -> None:
     click.echo(json.dumps(obj, indent=2, default=str))
 
@@ -84,6 +99,45 @@ jobs_option = click.option(
 strict_option = click.option(
     "--strict", is_flag=True, help="Fail (exit 1, nothing written) if any record is skipped."
 )
+
+
+#: Library messages name the option that gets past them as a keyword in backticks
+#: (`overwrite=True`, `angle_unit='deg'`, `object_regex`); the CLI shows its flag instead.
+FLAGS = {
+    "angle_unit": "--angle-unit",
+    "backbone_weights": "--backbone-weights",
+    "default_jaw": "--default-jaw",
+    "extrinsics": "--extrinsics",
+    "fmt": "--from",
+    "fold": "--fold",
+    "folds": "--folds",
+    "ignore_unknown": "--ignore-unknown",
+    "intrinsics": "--intrinsics",
+    "lr": "--lr",
+    "object_regex": "--object-regex",
+    "objects": "--objects",
+    "overwrite": "--overwrite",
+    "per_image": "--per-image",
+    "resume": "--resume",
+    "strict": "--strict",
+    "tolerance": "--tolerance",
+}
+_KEYWORD = re.compile(r"`(\w+)(?:=([^`]*))?`")
+
+
+def flag_text(text: str) -> str:
+    """``text`` (a library message) with each backticked keyword of FLAGS as its flag:
+    `overwrite=True` → --overwrite, `angle_unit='deg'` → --angle-unit deg, `fold` → --fold."""
+
+    def flag(m: re.Match) -> str:
+        name, value = m.groups()
+        if name not in FLAGS:
+            return m.group(0)
+        if value is None or value == "True":
+            return FLAGS[name]
+        return f"{FLAGS[name]} {value.strip(chr(39))}"
+
+    return _KEYWORD.sub(flag, text)
 
 
 def outside_hint(skips) -> str | None:

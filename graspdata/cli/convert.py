@@ -7,8 +7,6 @@ from pathlib import Path
 import click
 
 from .. import converters
-from ..errors import DataError, Skip
-from ..outputs import check_src_dst, staged_dir
 from .common import (
     echo_json,
     handle_errors,
@@ -105,7 +103,8 @@ def convert(
 
     Example: graspdata convert labels/ cornell_out/ --to cornell --naming cornell
     """
-    check_src_dst(src, dst)
+    from ..jobs.convert import ConvertOptions, StrictFailure, convert
+
     wopts = converters.WriteOptions(
         images=images,
         cornell_style=cornell_style,
@@ -113,48 +112,21 @@ def convert(
         angle_unit=out_angle_unit,
         opening_edge=out_opening_edge,
     )
-    src_fmt = src_fmt or converters.detect(src)
-    ds = converters.read(src, src_fmt, read_opts, jobs=jobs)
-    if strict and ds.skips:
-        _report(src, dst, src_fmt, dst_fmt, ds, None, as_json, written=False)
-        raise DataError(f"{ds.n_skipped} record(s) skipped with --strict; nothing written", src)
-    with staged_dir(dst, overwrite=overwrite) as stage:
-        rep = converters.write(ds, stage, dst_fmt, wopts)
-        if strict and rep.skips:
-            _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json, written=False)
-            raise DataError(
-                f"{sum(s.count for s in rep.skips)} record(s) not written as {dst_fmt} with "
-                "--strict; nothing written",
-                src,
-            )
-    _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json, written=True)
+    opts = ConvertOptions(src, dst, dst_fmt, src_fmt, read_opts, wopts, strict, overwrite, jobs)
+    try:
+        rep = convert(opts)
+    except StrictFailure as e:
+        _report(e.report, as_json)
+        raise
+    _report(rep, as_json)
 
 
-def _skip_json(s: Skip) -> dict:
-    return {"file": s.file, "line": s.line, "reason": s.reason, "count": s.count}
-
-
-def _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json: bool, written: bool) -> None:
-    skips = list(ds.skips) + (list(rep.skips) if rep else [])
-    out = {
-        "src": str(src),
-        "dst": str(dst),
-        "from": src_fmt,
-        "to": dst_fmt,
-        "samples": len(ds),
-        "grasps_read": ds.n_grasps,
-        "grasps_written": rep.grasps if rep and written else 0,
-        "skipped": sum(s.count for s in skips),
-        "files_written": rep.files if rep and written else 0,
-        "images_written": rep.images if rep and written else 0,
-        "skips": [_skip_json(s) for s in skips],
-        "notes": list(rep.notes) if rep else [],
-        "written": written,
-    }
+def _report(rep, as_json: bool) -> None:
+    out = rep.to_dict()
     if as_json:
         echo_json(out)
         return
-    click.echo(f"graspdata convert: {src} ({src_fmt}) -> {dst} ({dst_fmt})")
+    click.echo(f"graspdata convert: {rep.src} ({rep.from_format}) -> {rep.dst} ({rep.to_format})")
     for key, label in [
         ("samples", "samples"),
         ("grasps_read", "grasps read"),
@@ -164,14 +136,14 @@ def _report(src, dst, src_fmt, dst_fmt, ds, rep, as_json: bool, written: bool) -
         ("images_written", "images written"),
     ]:
         click.echo(f"  {label:<15} {out[key]}")
-    if skips:
+    if rep.skips:
         click.echo("skipped records:")
-        for s in skips:
+        for s in rep.skips:
             n = f" ({s.count} grasps)" if s.count != 1 else ""
             click.echo(f"  {s}{n}")
-        hint = outside_hint(skips)
+        hint = outside_hint(rep.skips)
         if hint:
             click.echo(hint)
-    for note in out["notes"]:
+    for note in rep.notes:
         click.echo(f"note: {note}")
-    click.echo(f"wrote {dst}" if written else "nothing written")
+    click.echo(f"wrote {rep.dst}" if rep.written else "nothing written")

@@ -6,26 +6,14 @@ from pathlib import Path
 
 import click
 
-from .. import workers
-from ..errors import UsageError
 from ..limits import MAX_IMAGE_SIDE
-from .common import echo_json, handle_errors, jobs_option, json_option
+from .common import echo_json, echo_progress, handle_errors, jobs_option, json_option
 from .synth import parse_size
 
 
 @click.group()
 def cornell() -> None:
     """Cornell grasping dataset helpers."""
-
-
-def _convert(args: tuple[Path, Path, tuple[int, int], str, float]) -> str:
-    from ..outputs import atomic_write_bytes
-    from ..pointcloud import cloud_to_depth, encode_tiff_float
-
-    src, dst, size, holes, scale = args
-    d = cloud_to_depth(src, size, holes, scale)
-    atomic_write_bytes(dst, encode_tiff_float(d))
-    return str(dst)
 
 
 @cornell.command()
@@ -81,38 +69,12 @@ def depth(
     computes it (in metres by default); pixels without a point are inpainted unless --holes
     says otherwise. A malformed point cloud is an error naming its file and line (exit 1).
     """
-    from ..pointcloud import depth_name, find_clouds
+    from ..jobs.depth import DepthOptions
+    from ..jobs.depth import depth as run
 
-    wh = parse_size(size)
-    clouds = find_clouds(src)
-    if not clouds:
-        raise UsageError(f"{src}: no pcdNNNN.txt point clouds found")
-    root = src if src.is_dir() else src.parent
-    jobs_list = []
-    for c in clouds:
-        rel = c.parent.relative_to(root)
-        dst_dir = c.parent if out is None else out / rel
-        dst = dst_dir / depth_name(c)
-        if dst.exists() and not overwrite:
-            raise UsageError(f"{dst} exists (use --overwrite to replace it)")
-        jobs_list.append((c, dst, wh, holes, 0.001 if units == "m" else 1.0))
-    done = []
-    step = max(1, len(jobs_list) // 20)
-
-    def tick(i: int) -> None:
-        if not quiet and ((i + 1) % step == 0 or i + 1 == len(jobs_list)):
-            click.echo(f"cornell depth: {i + 1}/{len(jobs_list)}", err=True)
-
-    if jobs > 1 and len(jobs_list) > 1:
-        with workers.pool(jobs) as ex:
-            for i, r in enumerate(ex.map(_convert, jobs_list)):
-                done.append(r)
-                tick(i)
-    else:
-        for i, j in enumerate(jobs_list):
-            done.append(_convert(j))
-            tick(i)
+    opts = DepthOptions(src, out, holes, parse_size(size), units, overwrite, jobs)
+    rep = run(opts, echo_progress("cornell depth: {done}/{total}", 20, quiet))
     if as_json:
-        echo_json({"written": done, "holes": holes, "units": units})
+        echo_json(rep.to_dict())
     else:
-        click.echo(f"wrote {len(done)} depth image(s) ({holes} holes, {units})")
+        click.echo(f"wrote {len(rep.written)} depth image(s) ({holes} holes, {units})")

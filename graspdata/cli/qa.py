@@ -1,4 +1,4 @@
-"""``graspdata stats``, ``validate`` and ``draw``: look at a dataset before trusting it."""
+"""``graspdata stats`` and ``validate``: look at a dataset before trusting it."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import click
 
 from .. import converters
 from ..converters.base import ReadOptions
-from ..errors import UsageError
 from .common import (
     EXIT_DATA,
     echo_json,
+    flag_text,
     handle_errors,
     jobs_option,
     json_option,
@@ -145,13 +145,13 @@ def validate(
                 "samples": len(ds),
                 "errors": counts[ERROR],
                 "warnings": counts[WARNING],
-                "problems": [p.to_dict() for p in problems],
-                "codes": CODES,
+                "problems": [{**p.to_dict(), "message": flag_text(p.message)} for p in problems],
+                "codes": {code: flag_text(text) for code, text in CODES.items()},
             }
         )
     else:
         for p in problems:
-            click.echo(str(p))
+            click.echo(flag_text(str(p)))
         hint = outside_hint(ds.skips)
         if hint:
             click.echo(hint)
@@ -162,132 +162,3 @@ def validate(
         )
     if failed:
         sys.exit(EXIT_DATA)
-
-
-@click.command()
-@click.argument("data", type=click.Path(exists=True, path_type=Path))
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(path_type=Path),
-    required=True,
-    help="Folder for the PNGs (one per sample, plus contact_sheet.png).",
-)
-@data_options
-@click.option(
-    "--limit", type=click.IntRange(1), default=None, help="Draw only the first N samples."
-)
-@click.option(
-    "--preds",
-    type=click.Path(exists=True, path_type=Path),
-    help='Predictions: the JSON file of docs/score.md ({"predictions": [{"image", "grasps"}]}) '
-    "or a dataset folder; ground truth is drawn blue, the top predictions red.",
-)
-@click.option(
-    "--default-jaw",
-    type=click.FloatRange(0, min_open=True),
-    default=None,
-    help="With --preds: h = RATIO·w for predictions without h (GG-CNN uses 0.5).",
-)
-@click.option(
-    "--top",
-    type=click.IntRange(1),
-    default=1,
-    show_default=True,
-    help="With --preds: how many of the best-scoring predictions to draw.",
-)
-@click.option("--no-negatives", is_flag=True, help="Leave negative grasps out.")
-@click.option(
-    "--sheet/--no-sheet", default=True, show_default=True, help="Also write contact_sheet.png."
-)
-@click.option(
-    "--sheet-cols",
-    type=click.IntRange(1),
-    default=4,
-    show_default=True,
-    help="Columns of the contact sheet.",
-)
-@click.option(
-    "--sheet-max",
-    type=click.IntRange(1),
-    default=48,
-    show_default=True,
-    help="Samples on the contact sheet (the first N drawn).",
-)
-@click.option("--overwrite", is_flag=True, help="Replace a non-empty OUT.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
-@json_option
-@handle_errors
-def draw(
-    data: Path,
-    out: Path,
-    src_fmt: str | None,
-    read_opts: ReadOptions,
-    limit: int | None,
-    preds: Path | None,
-    default_jaw: float | None,
-    top: int,
-    no_negatives: bool,
-    sheet: bool,
-    sheet_cols: int,
-    sheet_max: int,
-    overwrite: bool,
-    quiet: bool,
-    as_json: bool,
-) -> None:
-    """Draw each sample's grasps into OUT/<id>.png: jaw edges red, opening edges green, centre
-    yellow (negatives: magenta jaws, grey opening). With --preds: ground truth blue, the top
-    predictions red, as in G-RCenterNet's Figure 9."""
-    from ..outputs import atomic_write_bytes, check_src_dst, safe_join, staged_dir
-    from ..schema import GraspSet
-    from ..viz import contact_sheet, draw_sample, encode_png
-
-    check_src_dst(data, out)
-    ds = converters.read(data, src_fmt, read_opts)
-    samples = ds.samples[:limit] if limit else ds.samples
-    if not samples:
-        raise UsageError(f"{data}: no samples to draw")
-    notes, thumbs, captions, written = [], [], [], []
-    pred_map = None
-    if preds is not None:
-        from ..predictions import match
-        from ..predictions import read as read_predictions
-
-        pred_map, warnings = match(read_predictions(preds, default_jaw), ds, ignore_unknown=True)
-        notes.extend(warnings)
-    unmatched = 0
-    step = max(1, len(samples) // 10)
-    with staged_dir(out, overwrite) as stage:
-        for i, s in enumerate(samples):
-            p = None
-            if pred_map is not None:
-                p = pred_map.get(s.id)
-                if p is None:
-                    unmatched += 1
-                    p = GraspSet.empty()
-            img, why = draw_sample(s, p, top, negatives=not no_negatives)
-            if why:
-                notes.append(f"{s.id}: {why} (drawn on a blank canvas)")
-            rel = f"{s.id}.png"
-            atomic_write_bytes(safe_join(stage, rel), encode_png(img))
-            written.append(rel)
-            if sheet and len(thumbs) < sheet_max:
-                thumbs.append(img)
-                captions.append(s.id)
-            if not quiet and ((i + 1) % step == 0 or i + 1 == len(samples)):
-                click.echo(f"draw: {i + 1}/{len(samples)}", err=True)
-        if sheet:
-            atomic_write_bytes(
-                stage / "contact_sheet.png", encode_png(contact_sheet(thumbs, captions, sheet_cols))
-            )
-    if unmatched:
-        notes.append(f"{unmatched} sample(s) have no predictions in {preds}")
-    if as_json:
-        echo_json({"out": str(out), "drawn": len(written), "contact_sheet": sheet, "notes": notes})
-    else:
-        click.echo(
-            f"drew {len(written)} sample(s) into {out}"
-            + (" (+ contact_sheet.png)" if sheet else "")
-        )
-        for n in notes:
-            click.echo(f"note: {n}", err=True)

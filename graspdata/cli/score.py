@@ -2,30 +2,15 @@
 
 from __future__ import annotations
 
-import csv
-import io
-import math
 from pathlib import Path
 
 import click
 
-from .. import converters, metrics, predictions
+from .. import converters, metrics
 from ..converters.base import ReadOptions
-from ..errors import UsageError
-from ..outputs import atomic_write_text
 from .common import echo_json, handle_errors, jobs_option, json_option, read_options
 
 _FORMATS = list(converters.FORMATS)
-PER_IMAGE_COLUMNS = [
-    "image",
-    "gt_positive",
-    "predictions",
-    "correct",
-    "top1_iou",
-    "top1_angle_error_deg",
-    "match_iou",
-    "first_correct_rank",
-]
 
 
 def _top_k(ctx, param, value: str) -> int | None:
@@ -39,10 +24,6 @@ def _top_k(ctx, param, value: str) -> int | None:
     if k < 1:
         raise click.BadParameter(f"{value!r}: give a whole number ≥ 1 or 'all'")
     return k
-
-
-def _num(v: float) -> float | None:
-    return None if v is None or not math.isfinite(v) else float(v)
 
 
 @click.command()
@@ -150,64 +131,30 @@ def score(
     with IoU > --iou. Accuracy = correct images / ground-truth images; images without a
     prediction count as failures and are listed.
     """
-    gt_corners = gt_corners or metrics.DEFAULT_GT_CORNERS[iou_mode]
-    if per_image is not None and per_image.exists() and per_image.is_dir():
-        raise UsageError(f"--per-image {per_image} is a folder")
-    click.echo(f"reading ground truth {gt_path} ...", err=True)
-    gt = converters.read(gt_path, gt_format, read_opts, jobs=jobs)
-    if gt.skips:
-        click.echo(
-            f"warning: ground truth: {len(gt.skips)} records skipped "
-            f"({gt.n_skipped} grasps), first: {gt.skips[0]}",
-            err=True,
-        )
-    click.echo(f"reading predictions {preds} ...", err=True)
-    pr = predictions.read(preds, default_jaw, pred_format, jobs)
-    by_id, warns = predictions.match(pr, gt, ignore_unknown)
-    for w in pr.warnings + warns:
-        click.echo(f"warning: {w}", err=True)
+    from ..jobs.score import ScoreOptions
+    from ..jobs.score import score as run
 
-    report = metrics.score(
-        {s.id: s.grasps for s in gt.samples},
-        by_id,
-        iou_threshold=iou_threshold,
-        angle_threshold=math.radians(angle_deg),
-        top_k=top_k,
-        iou_mode=iou_mode,
-        gt_corners=gt_corners,
+    opts = ScoreOptions(
+        preds,
+        gt_path,
+        gt_format,
+        pred_format,
+        iou_threshold,
+        angle_deg,
+        top_k,
+        iou_mode,
+        gt_corners,
+        default_jaw,
+        ignore_unknown,
+        per_image,
+        read_opts,
+        jobs,
     )
-    if per_image is not None:
-        atomic_write_text(per_image, per_image_csv(report))
-
-    summary = {
-        "images": report.images,
-        "correct": report.n_correct,
-        "accuracy": _num(report.accuracy),
-        "iou_mode": iou_mode,
-        "iou_threshold": iou_threshold,
-        "angle_threshold_deg": angle_deg,
-        "top_k": "all" if top_k is None else top_k,
-        "gt_corners": gt_corners,
-        "mean_top1_iou": _num(report.mean_top1_iou()),
-        "mean_top1_angle_error_deg": _num(math.degrees(report.mean_top1_angle_error())),
-        "accuracy_at_iou": {f"{t:.2f}": _num(a) for t, a in report.accuracy_at().items()},
-        "missing": report.missing,
-        "no_positive_gt": report.no_positive,
-        "ignored_unknown": len(warns),
-        "ground_truth": {
-            "path": str(gt_path),
-            "format": gt.format,
-            "samples": len(gt),
-            "skipped_records": len(gt.skips),
-        },
-        "predictions": {"path": str(preds), "entries": len(pr.entries), "grasps": pr.n_grasps},
-        "per_image_csv": None if per_image is None else str(per_image),
-        "per_image": per_image_rows(report),
-    }
+    rep = run(opts, notify=lambda line: click.echo(line, err=True))
     if as_json:
-        echo_json(summary)
+        echo_json(rep.to_dict())
         return
-    click.echo(format_report(report, summary))
+    click.echo(format_report(rep.metric, rep.summary))
 
 
 def format_report(report: metrics.ScoreReport, s: dict) -> str:
@@ -253,41 +200,3 @@ def format_report(report: metrics.ScoreReport, s: dict) -> str:
             "  " + ", ".join(report.no_positive),
         ]
     return "\n".join(lines)
-
-
-def per_image_rows(report: metrics.ScoreReport) -> list[dict]:
-    """One record per ground-truth image (PER_IMAGE_COLUMNS); None where a value does not
-    exist (no prediction)."""
-    rows = []
-    for i, sid in enumerate(report.ids):
-        has = bool(report.n_pred[i])
-        vals = [
-            sid,
-            int(report.n_gt[i]),
-            int(report.n_pred[i]),
-            bool(report.correct[i]),
-            _num(report.top1_iou[i]),
-            _num(math.degrees(report.top1_angle_error[i])),
-            _num(report.match_iou[i]) if has else None,
-            int(report.first_correct[i]) or None,
-        ]
-        rows.append(dict(zip(PER_IMAGE_COLUMNS, vals, strict=True)))
-    return rows
-
-
-def _cell(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if v is None:
-        return ""
-    return repr(v) if isinstance(v, float) else str(v)
-
-
-def per_image_csv(report: metrics.ScoreReport) -> str:
-    """The per-image records as CSV: empty cells for None, correct as true / false."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(PER_IMAGE_COLUMNS)
-    for row in per_image_rows(report):
-        w.writerow([_cell(v) for v in row.values()])
-    return buf.getvalue()

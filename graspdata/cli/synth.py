@@ -2,19 +2,14 @@
 
 from __future__ import annotations
 
-import shutil
-import tempfile
-from collections import Counter
 from pathlib import Path
 
 import click
 
 from .. import converters
-from ..converters.base import WriteOptions
 from ..errors import UsageError
 from ..limits import MAX_IMAGE_SIDE, check_image_size
-from ..outputs import safe_join, staged_dir
-from .common import echo_json, handle_errors, json_option
+from .common import echo_json, echo_progress, handle_errors, json_option
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -37,28 +32,6 @@ def _parse_range(text: str) -> tuple[int, int]:
     if not 1 <= lo_i <= hi_i:
         raise UsageError(f"--objects needs 1 <= MIN <= MAX, not {text!r}")
     return lo_i, hi_i
-
-
-def _why(skips) -> dict[str, int]:
-    """Grasps a writer left out, by reason."""
-    out: Counter[str] = Counter()
-    for sk in skips:
-        out[sk.reason] += sk.count
-    return dict(out)
-
-
-_KEEPS_DEPTH = ("cornell", "jacquard")  # formats whose layout has depth and mask files
-
-
-def _place_extras(ds, stage: Path, fmt: str) -> str:
-    """Depth and mask files for a format with no place for them: OUT/depth/, OUT/masks/."""
-    for s in ds.samples:
-        for src, sub in ((s.depth, "depth"), (s.mask, "masks")):
-            if src is not None:
-                dst = safe_join(stage, f"{sub}/{Path(src).name}")
-                dst.parent.mkdir(exist_ok=True)
-                shutil.copyfile(src, dst)
-    return f"the {fmt} format has no depth or mask files: they are in depth/ and masks/"
 
 
 @click.command()
@@ -154,70 +127,34 @@ def synth(
     object); --negatives adds invalid ones (opening along the long axis, or too narrow).
     Scene i depends only on (SEED, i). Sample ids are pcd0000, pcd0001, ...
     """
-    from ..synth import synth_dataset
+    from ..jobs.synth import SynthOptions
+    from ..jobs.synth import synth as run
 
-    wh = parse_size(size)
-    rng_objects = _parse_range(objects)
-    shape_list = tuple(s.strip() for s in shapes.split(",") if s.strip())
-    step = max(1, n // 10)
-
-    def progress(i: int) -> None:
-        if not quiet and ((i + 1) % step == 0 or i + 1 == n):
-            click.echo(f"synth: {i + 1}/{n} scenes", err=True)
-
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with staged_dir(out, overwrite) as stage:
-        tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.images-"))
-        try:
-            # Named like OUT, so formats that record the image folder (XML <folder>) record
-            # OUT's name, not a temporary one: the bytes depend on the seed only.
-            ds = synth_dataset(
-                tmp / out.name,
-                n,
-                seed,
-                wh,
-                negatives=negatives,
-                depth=depth,
-                masks=masks,
-                png_level=png_level,
-                progress=progress,
-                objects=rng_objects,
-                shapes=shape_list,
-                noise=noise,
-                clouds=clouds,
-            )
-            rep = converters.write(ds, stage, fmt, WriteOptions(images="copy"))
-            if fmt not in _KEEPS_DEPTH and (depth or masks):
-                rep.notes.append(_place_extras(ds, stage, fmt))
-            for s in ds.samples if clouds else ():
-                shutil.copyfile(tmp / out.name / f"{s.id}.txt", safe_join(stage, f"{s.id}.txt"))
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
-    g = ds.grasps()
-    summary = {
-        "out": str(out),
-        "format": fmt,
-        "samples": len(ds),
-        "grasps": len(g),
-        "positives": int(g.label.sum()),
-        "negatives": int((~g.label).sum()),
-        "files": rep.files,
-        "images": rep.images,
-        "seed": seed,
-        "size": list(wh),
-        "notes": rep.notes,
-        "grasps_written": rep.grasps,
-        "not_written": sum(s.count for s in rep.skips),
-        "not_written_why": _why(rep.skips),
-    }
+    opts = SynthOptions(
+        out,
+        n,
+        seed,
+        parse_size(size),
+        fmt,
+        negatives,
+        depth,
+        masks,
+        clouds,
+        _parse_range(objects),
+        tuple(s.strip() for s in shapes.split(",") if s.strip()),
+        noise,
+        png_level,
+        overwrite,
+    )
+    rep = run(opts, echo_progress("synth: {done}/{total} scenes", 10, quiet))
     if as_json:
-        echo_json(summary)
+        echo_json(rep.to_dict())
         return
     click.echo(
-        f"wrote {summary['samples']} scenes, {summary['positives']} positive and "
-        f"{summary['negatives']} negative grasps, as {fmt} into {out}"
+        f"wrote {rep.samples} scenes, {rep.positives} positive and "
+        f"{rep.negatives} negative grasps, as {fmt} into {out}"
     )
-    for why, count in summary["not_written_why"].items():
+    for why, count in rep.not_written_why.items():
         click.echo(f"note: {count} grasp(s) not written by the {fmt} writer: {why}", err=True)
     for note in rep.notes:
         click.echo(f"note: {note}", err=True)

@@ -69,7 +69,7 @@ def detect(path: Path, sniff_limit: int = 5) -> str:
     if not found:
         raise UsageError(f"{path}: no annotation files of a known format ({', '.join(FORMATS)})")
     cands = ", ".join(f"{k} ({v} files)" for k, v in found.items())
-    raise UsageError(f"{path}: ambiguous, several formats found: {cands}; choose one with --from")
+    raise UsageError(f"{path}: ambiguous, several formats found: {cands}; choose one with `fmt`")
 
 
 def _read_chunk(args) -> list[tuple[list[Sample], list[Skip]]]:

@@ -371,7 +371,7 @@ def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
                 if not keep_bb:
                     skips.append(
                         Skip(
-                            fpath, "axis-aligned <bndbox> left out (--bndbox skip)", obj.sourceline
+                            fpath, "axis-aligned <bndbox> left out (bndbox='skip')", obj.sourceline
                         )
                     )
                     continue

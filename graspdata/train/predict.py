@@ -36,7 +36,7 @@ def load_checkpoint(path: Path) -> dict:
     if not isinstance(ckpt, dict) or ckpt.get("format") != CKPT_FORMAT:
         raise DataError(
             f"not a graspdata G-RCenterNet checkpoint (expected format {CKPT_FORMAT!r}; a bare "
-            "backbone state dict goes to `train --backbone-weights`)",
+            "backbone state dict goes to training's `backbone_weights`)",
             path,
         )
     _check_fields(ckpt, path)

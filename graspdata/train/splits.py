@@ -32,14 +32,14 @@ def object_ids(
     try:
         pat = re.compile(regex)
     except re.error as e:
-        raise UsageError(f"--object-regex {regex!r}: {e}") from None
+        raise UsageError(f"`object_regex` {regex!r}: {e}") from None
     out = []
     for s in samples:
         m = pat.search(s.id)
         if not m or not m.groups():
             raise UsageError(
-                f"sample {s.id!r} does not match --object-regex {regex!r} (its first group is "
-                "the object id); give --objects CSV with columns sample,object"
+                f"sample {s.id!r} does not match `object_regex` {regex!r} (its first group is "
+                "the object id); give `objects` CSV with columns sample,object"
             )
         out.append(m.group(1))
     return out
@@ -69,7 +69,7 @@ def kfold(
     if split == "none":
         return list(range(n)), []
     if folds < 2 or not 0 <= fold < folds:
-        raise UsageError(f"--fold must be in 0..{folds - 1} and --folds ≥ 2")
+        raise UsageError(f"`fold` must be in 0..{folds - 1} and `folds` ≥ 2")
     rng = np.random.default_rng(seed)
     if split == "image":
         if n < folds:

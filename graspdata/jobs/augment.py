@@ -1,5 +1,6 @@
-"""The dataset-level job behind ``graspdata augment``: N augmented copies of every sample,
-written in a target format, atomically, identically whatever the number of workers.
+"""Augmented copies of a dataset, images and grasps together (``graspdata augment``): N
+copies of every sample, written in a target format, atomically, identically whatever the
+number of workers.
 
 Each sample's images are decoded once and its copies made in one task; copy k of sample ``id``
 draws from :func:`sample_seed` (seed, id, k), so neither worker count nor order matters.
@@ -13,22 +14,23 @@ from __future__ import annotations
 import multiprocessing
 import shutil
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import albumentations  # noqa: F401  (loaded once, in the fork server too; not timed per sample)
 import numpy as np
 
 from .. import converters, workers
-from ..converters.base import WriteOptions
+
+# albumentations, loaded quietly by graspdata.augment: once, in the fork server too
+from ..augment.augmenter import GraspAugmenter
+from ..augment.io import encode, read_image, read_plane
+from ..augment.pipeline import Pipeline
+from ..augment.seeding import sample_seed
+from ..converters.base import ReadOptions, WriteOptions
 from ..dataset import Dataset, Sample
 from ..errors import DataError, UsageError
-from ..outputs import safe_join, staged_dir
-from .augmenter import GraspAugmenter
-from .io import encode, read_image, read_plane
-from .pipeline import Pipeline
-from .seeding import sample_seed
+from ..outputs import check_src_dst, safe_join, staged_dir
+from . import Progress
 
 SCRATCH = ".graspdata-augment"
 #: meta keys that name the source's files; stale for an augmented copy, so not carried.
@@ -44,6 +46,24 @@ class SampleResult:
     decode_s: float = 0.0
     augment_s: float = 0.0
     encode_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class AugmentOptions:
+    """``copies`` of every sample of ``src`` through ``pipeline``, into ``dst`` as ``dst_fmt``
+    (None: the source's format); copy k of sample ``id`` is drawn from (``seed``, id, k).
+    ``jobs``: worker processes (reading too)."""
+
+    src: Path
+    dst: Path
+    pipeline: Pipeline
+    copies: int = 1
+    seed: int = 0
+    src_fmt: str | None = None
+    dst_fmt: str | None = None
+    read: ReadOptions = field(default_factory=ReadOptions)
+    jobs: int = 1
+    overwrite: bool = False
 
 
 @dataclass
@@ -66,7 +86,7 @@ class AugmentReport:
     pipeline: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
 
-    def as_dict(self) -> dict:
+    def to_dict(self) -> dict:
         return dict(self.__dict__)
 
 
@@ -202,6 +222,25 @@ def _check_writer(fmt: str) -> None:
         raise UsageError(f"the {fmt!r} format has no writer")
 
 
+def augment(opts: AugmentOptions, progress: Progress = None) -> AugmentReport:
+    """Read ``opts.src`` and write its augmented copies (:func:`augment_dataset`)."""
+    check_src_dst(opts.src, opts.dst)
+    start_workers_early(opts.jobs)
+    ds = converters.read(opts.src, opts.src_fmt, opts.read, jobs=opts.jobs)
+    return augment_dataset(
+        ds,
+        opts.dst,
+        opts.pipeline,
+        opts.copies,
+        opts.seed,
+        opts.dst_fmt,
+        opts.jobs,
+        opts.overwrite,
+        str(opts.src),
+        progress,
+    )
+
+
 def augment_dataset(
     ds: Dataset,
     dst: Path,
@@ -212,15 +251,16 @@ def augment_dataset(
     jobs: int = 1,
     overwrite: bool = False,
     source: str = "",
-    progress: Callable[[int], None] | None = None,
+    progress: Progress = None,
 ) -> AugmentReport:
     """Write ``copies`` augmented copies of every sample of ``ds`` into ``dst`` in format
-    ``to_format`` (default: the dataset's own). ``progress(n)`` is called as n more samples
-    finish. Raises before writing anything for bad options; on any error DST is untouched."""
+    ``to_format`` (default: the dataset's own). ``progress(done, total)`` in samples, from
+    (0, total) on. Raises before writing anything for bad options; on any error DST is
+    untouched."""
     if copies < 1:
-        raise UsageError(f"--copies must be at least 1, got {copies}")
+        raise UsageError(f"copies must be at least 1, got {copies}")
     if seed < 0:
-        raise UsageError(f"--seed must be a non-negative integer, got {seed}")
+        raise UsageError(f"seed must be a non-negative integer, got {seed}")
     fmt = to_format or ds.format
     if not fmt:
         raise UsageError("no target format given and the source format is unknown")
@@ -235,6 +275,8 @@ def augment_dataset(
         scratch = stage / SCRATCH
         name = Path(dst).resolve().name or "images"
         tasks = [(s, copies, seed, scratch, name) for s in ds.samples]
+        if progress is not None:
+            progress(0, len(tasks))
         if jobs > 1 and len(tasks) > 1:
             with workers.pool(
                 min(jobs, len(tasks)), _init_worker, (pipeline,), mp_context=_mp_context()
@@ -262,8 +304,8 @@ def augment_dataset(
     return rep
 
 
-def _collect(results, rep: AugmentReport, secs: dict, out: list, progress) -> None:
-    for r in results:
+def _collect(results, rep: AugmentReport, secs: dict, out: list, progress: Progress) -> None:
+    for done, r in enumerate(results, 1):
         out.extend(r.samples)
         rep.grasps_in += r.grasps_in
         rep.grasps_out += r.grasps_out
@@ -272,4 +314,4 @@ def _collect(results, rep: AugmentReport, secs: dict, out: list, progress) -> No
         secs["augment"] += r.augment_s
         secs["encode"] += r.encode_s
         if progress is not None:
-            progress(1)
+            progress(done, rep.samples_in)

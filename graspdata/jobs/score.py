@@ -1,0 +1,177 @@
+"""Predictions scored against a ground-truth dataset by the rectangle metric
+(``graspdata score``)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .. import converters, metrics, predictions
+from ..converters.base import ReadOptions
+from ..errors import UsageError
+from ..outputs import atomic_write_text
+from . import Progress
+
+PER_IMAGE_COLUMNS = [
+    "image",
+    "gt_positive",
+    "predictions",
+    "correct",
+    "top1_iou",
+    "top1_angle_error_deg",
+    "match_iou",
+    "first_correct_rank",
+]
+
+
+@dataclass(frozen=True)
+class ScoreOptions:
+    """``preds``: a predictions JSON file or a dataset (``pred_fmt``: "json" or a format;
+    None: json for a .json file, else detected). ``top_k`` None: any prediction may be the
+    correct one. ``gt_corners`` None: the default of ``iou_mode``. ``per_image``: also write
+    the per-image CSV there. The rest: :func:`graspdata.metrics.score`."""
+
+    preds: Path
+    gt: Path
+    gt_fmt: str | None = None
+    pred_fmt: str | None = None
+    iou_threshold: float = metrics.IOU_THRESHOLD
+    angle_deg: float = 30.0
+    top_k: int | None = 1
+    iou_mode: str = "exact"
+    gt_corners: str | None = None
+    default_jaw: float | None = None
+    ignore_unknown: bool = False
+    per_image: Path | None = None
+    read: ReadOptions = field(default_factory=ReadOptions)
+    jobs: int = 1
+
+
+@dataclass
+class ScoreReport:
+    """``summary``: what ``--json`` prints; ``metric``: the metric's own report."""
+
+    metric: metrics.ScoreReport
+    summary: dict
+
+    def to_dict(self) -> dict:
+        return self.summary
+
+
+def score(
+    opts: ScoreOptions, progress: Progress = None, notify: Callable[[str], None] | None = None
+) -> ScoreReport:
+    """Read both sides, match predictions to samples, score. ``notify(line)``: what is being
+    read and each warning, as it happens. ``progress``: (1, 3) ground truth read, (2, 3)
+    predictions read, (3, 3) scored."""
+    say = notify or (lambda line: None)
+    gt_corners = opts.gt_corners or metrics.DEFAULT_GT_CORNERS[opts.iou_mode]
+    if opts.per_image is not None and opts.per_image.is_dir():
+        raise UsageError(f"`per_image` {opts.per_image} is a folder")
+    say(f"reading ground truth {opts.gt} ...")
+    gt = converters.read(opts.gt, opts.gt_fmt, opts.read, jobs=opts.jobs)
+    if gt.skips:
+        say(
+            f"warning: ground truth: {len(gt.skips)} records skipped "
+            f"({gt.n_skipped} grasps), first: {gt.skips[0]}"
+        )
+    _tick(progress, 1)
+    say(f"reading predictions {opts.preds} ...")
+    pr = predictions.read(opts.preds, opts.default_jaw, opts.pred_fmt, opts.jobs)
+    by_id, warns = predictions.match(pr, gt, opts.ignore_unknown)
+    for w in pr.warnings + warns:
+        say(f"warning: {w}")
+    _tick(progress, 2)
+    report = metrics.score(
+        {s.id: s.grasps for s in gt.samples},
+        by_id,
+        iou_threshold=opts.iou_threshold,
+        angle_threshold=math.radians(opts.angle_deg),
+        top_k=opts.top_k,
+        iou_mode=opts.iou_mode,
+        gt_corners=gt_corners,
+    )
+    if opts.per_image is not None:
+        atomic_write_text(opts.per_image, per_image_csv(report))
+    _tick(progress, 3)
+    summary = {
+        "images": report.images,
+        "correct": report.n_correct,
+        "accuracy": _num(report.accuracy),
+        "iou_mode": opts.iou_mode,
+        "iou_threshold": opts.iou_threshold,
+        "angle_threshold_deg": opts.angle_deg,
+        "top_k": "all" if opts.top_k is None else opts.top_k,
+        "gt_corners": gt_corners,
+        "mean_top1_iou": _num(report.mean_top1_iou()),
+        "mean_top1_angle_error_deg": _num(math.degrees(report.mean_top1_angle_error())),
+        "accuracy_at_iou": {f"{t:.2f}": _num(a) for t, a in report.accuracy_at().items()},
+        "missing": report.missing,
+        "no_positive_gt": report.no_positive,
+        "ignored_unknown": len(warns),
+        "ground_truth": {
+            "path": str(opts.gt),
+            "format": gt.format,
+            "samples": len(gt),
+            "skipped_records": len(gt.skips),
+        },
+        "predictions": {
+            "path": str(opts.preds),
+            "entries": len(pr.entries),
+            "grasps": pr.n_grasps,
+        },
+        "per_image_csv": None if opts.per_image is None else str(opts.per_image),
+        "per_image": per_image_rows(report),
+    }
+    return ScoreReport(report, summary)
+
+
+def _tick(progress: Progress, done: int) -> None:
+    if progress is not None:
+        progress(done, 3)
+
+
+def _num(v: float) -> float | None:
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+def per_image_rows(report: metrics.ScoreReport) -> list[dict]:
+    """One record per ground-truth image (PER_IMAGE_COLUMNS); None where a value does not
+    exist (no prediction)."""
+    rows = []
+    for i, sid in enumerate(report.ids):
+        has = bool(report.n_pred[i])
+        vals = [
+            sid,
+            int(report.n_gt[i]),
+            int(report.n_pred[i]),
+            bool(report.correct[i]),
+            _num(report.top1_iou[i]),
+            _num(math.degrees(report.top1_angle_error[i])),
+            _num(report.match_iou[i]) if has else None,
+            int(report.first_correct[i]) or None,
+        ]
+        rows.append(dict(zip(PER_IMAGE_COLUMNS, vals, strict=True)))
+    return rows
+
+
+def _cell(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if v is None:
+        return ""
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def per_image_csv(report: metrics.ScoreReport) -> str:
+    """The per-image records as CSV: empty cells for None, correct as true / false."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(PER_IMAGE_COLUMNS)
+    for row in per_image_rows(report):
+        w.writerow([_cell(v) for v in row.values()])
+    return buf.getvalue()
