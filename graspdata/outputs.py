@@ -148,7 +148,9 @@ def staged_dir(dst: Path, overwrite: bool = False) -> Iterator[Path]:
     dst.parent.mkdir(parents=True, exist_ok=True)
     with output_lock(dst):
         if dst.is_dir() and any(dst.iterdir()) and not overwrite:
-            raise UsageError(f"output folder {dst} is not empty (use `overwrite=True` to replace it)")
+            raise UsageError(
+                f"output folder {dst} is not empty (use `overwrite=True` to replace it)"
+            )
         stage = Path(tempfile.mkdtemp(dir=dst.parent, prefix=f".{dst.name}.partial-"))
         os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes it private; the output should not be
         try:
