@@ -2,8 +2,9 @@
 copies of every sample, written in a target format, atomically, identically whatever the
 number of workers.
 
-Each sample's images are decoded once and its copies made in one task; copy k of sample ``id``
-draws from :func:`sample_seed` (seed, id, k), so neither worker count nor order matters.
+Each sample's images are decoded once and its copies made in one task
+(:func:`graspdata.augment.sample.augment_sample`); copy k of sample ``id`` draws from
+``sample_seed(seed, id, k)``, so neither worker count nor order matters.
 Augmented images go to a hidden scratch folder inside the staging folder; the format's writer
 then copies them into its own layout (``images="copy"``) and the scratch folder is removed, so
 DST appears whole or not at all.
@@ -17,35 +18,19 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from .. import converters, workers
 
 # albumentations, loaded quietly by graspdata.augment: once, in the fork server too
 from ..augment.augmenter import GraspAugmenter
-from ..augment.io import encode, read_image, read_plane
 from ..augment.pipeline import Pipeline
-from ..augment.seeding import sample_seed
+from ..augment.sample import SampleResult, augment_sample
 from ..converters.base import ReadOptions, WriteOptions
 from ..dataset import Dataset, Sample
-from ..errors import DataError, UsageError
-from ..outputs import check_src_dst, safe_join, staged_dir
+from ..errors import UsageError
+from ..outputs import check_src_dst, staged_dir
 from . import Progress
 
 SCRATCH = ".graspdata-augment"
-#: meta keys that name the source's files; stale for an augmented copy, so not carried.
-STALE_META = ("path", "filename", "positives", "negatives")
-
-
-@dataclass
-class SampleResult:
-    samples: list[Sample]
-    grasps_in: int
-    grasps_out: int
-    dropped: int
-    decode_s: float = 0.0
-    augment_s: float = 0.0
-    encode_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -88,93 +73,6 @@ class AugmentReport:
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
-
-
-def _size_error(s: Sample, what: str, got: tuple[int, int], want: tuple[int, int], path) -> None:
-    if tuple(got) != tuple(want):
-        where = f" ({s.annotation})" if s.annotation is not None else ""
-        raise DataError(
-            f"{what} is {got[0]}×{got[1]} but the annotation{where} says {want[0]}×{want[1]}",
-            path,
-        )
-
-
-def _carry_meta(meta: dict, n: int, index: np.ndarray) -> dict:
-    out = {}
-    for k, v in meta.items():
-        if k in STALE_META:
-            continue
-        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n:
-            v = v[index]  # per-grasp columns follow the grasps that were kept
-        out[k] = v
-    return out
-
-
-def augment_sample(
-    aug: GraspAugmenter, s: Sample, copies: int, seed: int, scratch: Path, folder: str = "images"
-) -> SampleResult:
-    """Decode ``s`` once, make ``copies`` augmented copies, write their images under
-    ``scratch`` and return the new samples (ids ``<id>_aug<k>``) pointing at them. ``folder``:
-    the name of the images' folder (the output folder's name)."""
-    t0 = time.perf_counter()
-    if s.image is None:
-        raise DataError(f"sample {s.id!r} has no image to augment", s.annotation)
-    image = read_image(s.image)
-    h, w = image.shape[:2]
-    if s.size is not None:
-        _size_error(s, "image", (w, h), s.size, s.image)
-    depth = read_plane(s.depth, "depth") if s.depth is not None else None
-    mask = read_plane(s.mask, "mask") if s.mask is not None else None
-    for what, arr, path in (("depth", depth, s.depth), ("mask", mask, s.mask)):
-        if arr is not None:
-            _size_error(s, what, (arr.shape[1], arr.shape[0]), (w, h), path)
-    t1 = time.perf_counter()
-    res = SampleResult([], len(s.grasps) * copies, 0, 0, decode_s=t1 - t0)
-    suffix = Path(s.image).suffix.lower() or ".png"
-    for k in range(copies):
-        ta = time.perf_counter()
-        r = aug(image, s.grasps, depth, seed=sample_seed(seed, s.id, k), mask=mask)
-        tb = time.perf_counter()
-        if r.image.dtype != image.dtype:
-            raise UsageError(
-                f"the pipeline turned {image.dtype} images into {r.image.dtype} (ToFloat, "
-                "Normalize?): such steps belong in training, not in files written to disk"
-            )
-        new_id = f"{s.id}_aug{k}"
-        # images/<DST name>/...: a writer that records the image's folder (XML <folder>)
-        # then names DST, where the image ends up, not this scratch folder.
-        img_path = safe_join(scratch, f"images/{folder}/{new_id}{suffix}")
-        _write(img_path, encode(r.image, suffix))
-        depth_path = mask_path = None
-        if r.depth is not None:
-            depth_path = safe_join(scratch, f"depth/{new_id}{Path(s.depth).suffix.lower()}")
-            _write(depth_path, encode(r.depth, depth_path.suffix, colour=False))
-        if r.mask is not None:
-            mask_path = safe_join(scratch, f"mask/{new_id}{Path(s.mask).suffix.lower()}")
-            _write(mask_path, encode(r.mask, mask_path.suffix, colour=False))
-        res.encode_s += time.perf_counter() - tb
-        res.augment_s += tb - ta
-        oh, ow = r.image.shape[:2]
-        res.samples.append(
-            Sample(
-                id=new_id,
-                grasps=r.grasps,
-                image=img_path,
-                depth=depth_path,
-                mask=mask_path,
-                annotation=None,
-                size=(ow, oh),
-                meta=_carry_meta(s.meta, len(s.grasps), r.index),
-            )
-        )
-        res.grasps_out += len(r.grasps)
-        res.dropped += r.dropped
-    return res
-
-
-def _write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(data)
 
 
 _WORKER: dict = {}
