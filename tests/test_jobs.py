@@ -108,7 +108,9 @@ def test_convert_strict_failure_carries_the_report(sample_data, tmp_path):
 
 def test_synth_job_progress_and_report(tmp_path):
     seen, progress = calls()
-    rep = synth(SynthOptions(tmp_path / "s", n=3, size=(64, 48), fmt="csv"), progress)
+    opts = SynthOptions(str(tmp_path / "s"), n=3, size=(64, 48), fmt="csv")  # str: a Path
+    assert opts.out == tmp_path / "s"
+    rep = synth(opts, progress)
     assert seen == [(1, 3), (2, 3), (3, 3)]
     ds = converters.read(tmp_path / "s", "csv")
     assert (rep.samples, rep.grasps_written) == (len(ds), ds.n_grasps) == (3, rep.grasps)

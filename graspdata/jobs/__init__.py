@@ -10,6 +10,16 @@ messages name library options, never command-line flags. Import the job modules 
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 #: ``progress(done, total)``: called as the work goes on; None for no calls.
 Progress = Callable[[int, int], None] | None
+
+
+def as_paths(opts, *names: str) -> None:
+    """Make the named fields of a frozen options dataclass Paths (None stays None), so that
+    callers may give strings."""
+    for name in names:
+        value = getattr(opts, name)
+        if value is not None and not isinstance(value, Path):
+            object.__setattr__(opts, name, Path(value))

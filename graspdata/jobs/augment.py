@@ -28,7 +28,7 @@ from ..converters.base import ReadOptions, WriteOptions
 from ..dataset import Dataset, Sample
 from ..errors import UsageError
 from ..outputs import check_src_dst, staged_dir
-from . import Progress
+from . import Progress, as_paths
 
 SCRATCH = ".graspdata-augment"
 
@@ -49,6 +49,9 @@ class AugmentOptions:
     read: ReadOptions = field(default_factory=ReadOptions)
     jobs: int = 1
     overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        as_paths(self, "src", "dst")
 
 
 @dataclass

@@ -9,7 +9,7 @@ from .. import converters
 from ..converters.base import ReadOptions, WriteOptions
 from ..errors import DataError, Skip
 from ..outputs import check_src_dst, staged_dir
-from . import Progress
+from . import Progress, as_paths
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,9 @@ class ConvertOptions:
     strict: bool = False
     overwrite: bool = False
     jobs: int = 1
+
+    def __post_init__(self) -> None:
+        as_paths(self, "src", "dst")
 
 
 @dataclass

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from .. import workers
 from ..errors import UsageError
-from . import Progress
+from . import Progress, as_paths
 
 
 @dataclass(frozen=True)
@@ -23,6 +23,9 @@ class DepthOptions:
     units: str = "m"
     overwrite: bool = False
     jobs: int = 1
+
+    def __post_init__(self) -> None:
+        as_paths(self, "src", "out")
 
 
 @dataclass

@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import converters
 from ..converters.base import ReadOptions
 from ..errors import UsageError
-from . import Progress
+from . import Progress, as_paths
 
 
 @dataclass(frozen=True)
@@ -30,6 +30,9 @@ class DrawOptions:
     sheet_cols: int = 4
     sheet_max: int = 48
     overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        as_paths(self, "data", "out", "preds")
 
 
 @dataclass

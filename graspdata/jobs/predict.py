@@ -9,7 +9,7 @@ from pathlib import Path
 from .. import converters, predictions
 from ..converters.base import ReadOptions
 from ..errors import DataError, UsageError
-from . import Progress
+from . import Progress, as_paths
 
 # TODO: graspdata.imageio
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -38,6 +38,9 @@ class PredictOptions:
     intrinsics: Path | None = None
     extrinsics: Path | None = None
     overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        as_paths(self, "checkpoint", "inputs", "out", "intrinsics", "extrinsics")
 
 
 @dataclass

@@ -14,7 +14,7 @@ from .. import converters, metrics, predictions
 from ..converters.base import ReadOptions
 from ..errors import UsageError
 from ..outputs import atomic_write_text
-from . import Progress
+from . import Progress, as_paths
 
 PER_IMAGE_COLUMNS = [
     "image",
@@ -49,6 +49,9 @@ class ScoreOptions:
     per_image: Path | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
     jobs: int = 1
+
+    def __post_init__(self) -> None:
+        as_paths(self, "preds", "gt", "per_image")
 
 
 @dataclass

@@ -11,7 +11,7 @@ from pathlib import Path
 from .. import converters
 from ..converters.base import WriteOptions
 from ..outputs import safe_join, staged_dir
-from . import Progress
+from . import Progress, as_paths
 
 #: formats whose layout has depth and mask files
 KEEPS_DEPTH = ("cornell", "jacquard")
@@ -37,6 +37,9 @@ class SynthOptions:
     noise: float = 3.0
     png_level: int | None = None
     overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        as_paths(self, "out")
 
 
 @dataclass

@@ -13,6 +13,7 @@ from .. import converters
 from ..converters.base import ReadOptions
 from ..dataset import Dataset
 from ..errors import DataError, UsageError
+from . import as_paths
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,9 @@ class TrainOptions:
     resume: bool = False
     overwrite: bool = False
     read: ReadOptions = field(default_factory=ReadOptions)
+
+    def __post_init__(self) -> None:
+        as_paths(self, "data", "out", "objects", "val_data")
 
 
 @dataclass
