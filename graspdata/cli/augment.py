@@ -154,7 +154,16 @@ def augment(
             given["crop"] = _crop(given["crop"])
         pipeline = DefaultPipeline(**given)
     opts = AugmentOptions(
-        src, dst, pipeline, copies, seed, src_fmt, dst_fmt, read_opts, jobs, overwrite
+        src=src,
+        dst=dst,
+        pipeline=pipeline,
+        copies=copies,
+        seed=seed,
+        src_fmt=src_fmt,
+        dst_fmt=dst_fmt,
+        read=read_opts,
+        jobs=jobs,
+        overwrite=overwrite,
     )
     bar = _Bar(sys.stderr.isatty() if progress is None else progress)
     try:

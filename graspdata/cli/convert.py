@@ -112,7 +112,17 @@ def convert(
         angle_unit=out_angle_unit,
         opening_edge=out_opening_edge,
     )
-    opts = ConvertOptions(src, dst, dst_fmt, src_fmt, read_opts, wopts, strict, overwrite, jobs)
+    opts = ConvertOptions(
+        src=src,
+        dst=dst,
+        dst_fmt=dst_fmt,
+        src_fmt=src_fmt,
+        read=read_opts,
+        write=wopts,
+        strict=strict,
+        overwrite=overwrite,
+        jobs=jobs,
+    )
     try:
         rep = convert(opts)
     except StrictFailure as e:

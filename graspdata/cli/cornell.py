@@ -72,7 +72,15 @@ def depth(
     from ..jobs.depth import DepthOptions
     from ..jobs.depth import depth as run
 
-    opts = DepthOptions(src, out, holes, parse_size(size), units, overwrite, jobs)
+    opts = DepthOptions(
+        src=src,
+        out=out,
+        holes=holes,
+        size=parse_size(size),
+        units=units,
+        overwrite=overwrite,
+        jobs=jobs,
+    )
     rep = run(opts, echo_progress("cornell depth: {done}/{total}", 20, quiet))
     if as_json:
         echo_json(rep.to_dict())

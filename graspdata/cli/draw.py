@@ -89,19 +89,19 @@ def draw(
     from ..jobs.draw import draw as run
 
     opts = DrawOptions(
-        data,
-        out,
-        src_fmt,
-        read_opts,
-        limit,
-        preds,
-        default_jaw,
-        top,
-        not no_negatives,
-        sheet,
-        sheet_cols,
-        sheet_max,
-        overwrite,
+        data=data,
+        out=out,
+        src_fmt=src_fmt,
+        read=read_opts,
+        limit=limit,
+        preds=preds,
+        default_jaw=default_jaw,
+        top=top,
+        negatives=not no_negatives,
+        sheet=sheet,
+        sheet_cols=sheet_cols,
+        sheet_max=sheet_max,
+        overwrite=overwrite,
     )
     rep = run(opts, echo_progress("draw: {done}/{total}", 10, quiet))
     if as_json:

@@ -89,18 +89,18 @@ def predict(
     from ..jobs.predict import predict as run
 
     opts = PredictOptions(
-        checkpoint,
-        inputs,
-        out,
-        fmt,
-        read_opts,
-        top_k,
-        threshold,
-        batch,
-        threads,
-        intrinsics,
-        extrinsics,
-        overwrite,
+        checkpoint=checkpoint,
+        inputs=inputs,
+        out=out,
+        fmt=fmt,
+        read=read_opts,
+        top_k=top_k,
+        threshold=threshold,
+        batch=batch,
+        threads=threads,
+        intrinsics=intrinsics,
+        extrinsics=extrinsics,
+        overwrite=overwrite,
     )
     rep = run(opts, echo_progress("  {done}/{total} images", 0))
     msg = f"wrote {rep.grasps} grasps for {rep.images} images to {out}"

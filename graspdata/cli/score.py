@@ -135,20 +135,20 @@ def score(
     from ..jobs.score import score as run
 
     opts = ScoreOptions(
-        preds,
-        gt_path,
-        gt_format,
-        pred_format,
-        iou_threshold,
-        angle_deg,
-        top_k,
-        iou_mode,
-        gt_corners,
-        default_jaw,
-        ignore_unknown,
-        per_image,
-        read_opts,
-        jobs,
+        preds=preds,
+        gt=gt_path,
+        gt_fmt=gt_format,
+        pred_fmt=pred_format,
+        iou_threshold=iou_threshold,
+        angle_deg=angle_deg,
+        top_k=top_k,
+        iou_mode=iou_mode,
+        gt_corners=gt_corners,
+        default_jaw=default_jaw,
+        ignore_unknown=ignore_unknown,
+        per_image=per_image,
+        read=read_opts,
+        jobs=jobs,
     )
     rep = run(opts, notify=lambda line: click.echo(line, err=True))
     if as_json:

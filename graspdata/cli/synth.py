@@ -131,20 +131,20 @@ def synth(
     from ..jobs.synth import synth as run
 
     opts = SynthOptions(
-        out,
-        n,
-        seed,
-        parse_size(size),
-        fmt,
-        negatives,
-        depth,
-        masks,
-        clouds,
-        _parse_range(objects),
-        tuple(s.strip() for s in shapes.split(",") if s.strip()),
-        noise,
-        png_level,
-        overwrite,
+        out=out,
+        n=n,
+        seed=seed,
+        size=parse_size(size),
+        fmt=fmt,
+        negatives=negatives,
+        depth=depth,
+        masks=masks,
+        clouds=clouds,
+        objects=_parse_range(objects),
+        shapes=tuple(s.strip() for s in shapes.split(",") if s.strip()),
+        noise=noise,
+        png_level=png_level,
+        overwrite=overwrite,
     )
     rep = run(opts, echo_progress("synth: {done}/{total} scenes", 10, quiet))
     if as_json:

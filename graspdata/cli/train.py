@@ -196,21 +196,21 @@ def train(
     from ..jobs.train import train as run
 
     opts = TrainOptions(
-        data,
-        out,
-        fmt,
-        preset,
-        options,
-        split,
-        folds,
-        fold,
-        objects,
-        object_regex,
-        val_data,
-        val_from,
-        resume,
-        overwrite,
-        read_opts,
+        data=data,
+        out=out,
+        fmt=fmt,
+        preset=preset,
+        config=options,
+        split=split,
+        folds=folds,
+        fold=fold,
+        objects=objects,
+        object_regex=object_regex,
+        val_data=val_data,
+        val_from=val_from,
+        resume=resume,
+        overwrite=overwrite,
+        read=read_opts,
     )
     rep = run(opts, notify=lambda line: click.echo(line, err=True))
     if as_json:
