@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .converters.pointcloud import encode_pcd
 from .dataset import Dataset, Sample
 from .errors import UsageError
 from .geometry import corners_from_params
 from .imageio import write_image
-from .pointcloud import encode_pcd
 from .schema import GraspSet
 
 SHAPES = ("bar", "box", "disc", "lshape")

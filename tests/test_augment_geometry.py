@@ -143,7 +143,7 @@ def test_center_crop(grasps):
     g, size = grasps
     res = run([A.CenterCrop(height=700, width=800, p=1)], g, size)
     assert res.image.shape[:2] == (700, 800)
-    kept = g[res.index]
+    kept = g[res.kept]
     # CenterCrop's offset: ((1024 - 800) // 2, (1024 - 700) // 2) = (112, 162)
     np.testing.assert_allclose(res.grasps.corners, kept.corners - [112, 162], atol=1e-3)
     assert assert_corners_on_markers(res.image, res.grasps.corners) >= 4 * 6
@@ -156,14 +156,14 @@ def test_rotation(grasps, angle):
     t = A.Affine(rotate=(angle, angle), border_mode=cv2.BORDER_CONSTANT, p=1)
     res = run([t], g, size)
     assert assert_corners_on_markers(res.image, res.grasps.corners) >= 4 * 6
-    check_params(g[res.index], res.grasps, angle, 1.0)
+    check_params(g[res.kept], res.grasps, angle, 1.0)
 
 
 def test_translation(grasps):
     g, size = grasps
     t = A.Affine(translate_px={"x": (37, 37), "y": (-21, -21)}, p=1)
     res = run([t], g, size)
-    kept = g[res.index]
+    kept = g[res.kept]
     # A pure integer translation: every corner moves by exactly (37, −21).
     np.testing.assert_allclose(res.grasps.corners, kept.corners + [37, -21], atol=1e-3)
     assert assert_corners_on_markers(res.image, res.grasps.corners) >= 4 * 6
@@ -176,7 +176,7 @@ def test_scaling(grasps, scale):
     t = A.Affine(scale=(scale, scale), keep_ratio=True, p=1)
     res = run([t], g, size)
     assert assert_corners_on_markers(res.image, res.grasps.corners) >= 4 * 6
-    check_params(g[res.index], res.grasps, 0.0, scale)
+    check_params(g[res.kept], res.grasps, 0.0, scale)
 
 
 @pytest.mark.parametrize(
@@ -242,7 +242,7 @@ def test_default_pipeline_as_a_whole(grasps, seed):
     assert scale["x"] == scale["y"]
     assert res.image.shape[:2] == (860, 900)
     assert assert_corners_on_markers(res.image, res.grasps.corners) >= 4 * 4
-    check_params(g[res.index], res.grasps, rot, scale["x"])
+    check_params(g[res.kept], res.grasps, rot, scale["x"])
 
 
 def test_default_pipeline_draws_vary_with_seed(grasps):

@@ -139,7 +139,7 @@ def test_translation_pushes_a_grasp_out_and_it_is_counted():
     t = A.Affine(translate_px={"x": (80, 80), "y": (0, 0)}, p=1)
     res = GraspAugmenter([t])(img, g, seed=0)
     assert res.dropped == 1
-    assert list(res.index) == [1, 2]
+    assert list(res.kept) == [1, 2]
     np.testing.assert_allclose(res.grasps.x, [120, 140])  # 40 + 80, 60 + 80
 
 
@@ -306,7 +306,7 @@ def test_sample_seed_is_stable_across_processes():
 def test_no_torch_import_and_no_update_check():
     """albumentations would import torch (when installed) and ask pypi.org for updates."""
     code = (
-        "import os, sys, graspdata.augment, graspdata.augment.run; "
+        "import os, sys, graspdata.augment, graspdata.jobs.augment; "
         "print('torch' in sys.modules, os.environ.get('NO_ALBUMENTATIONS_UPDATE'))"
     )
     env = {k: v for k, v in os.environ.items() if k != "NO_ALBUMENTATIONS_UPDATE"}

@@ -40,8 +40,8 @@ class AugmentResult(NamedTuple):
     depth: np.ndarray | None
     dropped: int
     mask: np.ndarray | None = None
-    #: For each output grasp, its index in the input set (to carry per-grasp extras along).
-    index: np.ndarray | None = None
+    #: For each output grasp, its index in the input set (the grasps kept, in order).
+    kept: np.ndarray | None = None
 
 
 def _as_pipeline(pipeline) -> Pipeline:

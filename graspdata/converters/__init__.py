@@ -86,7 +86,7 @@ def _detect(path: Path, sniff_limit: int = 5) -> tuple[str, list[Path]]:
     if not found:
         raise UsageError(f"{path}: no annotation files of a known format ({', '.join(FORMATS)})")
     cands = ", ".join(f"{k} ({len(v)} files)" for k, v in found.items())
-    raise UsageError(f"{path}: ambiguous, several formats found: {cands}; choose one with --from")
+    raise UsageError(f"{path}: ambiguous, several formats found: {cands}; choose one with `fmt`")
 
 
 def _read_chunk(args) -> list[tuple[list[Sample], list[Skip]]]:

@@ -36,7 +36,7 @@ def load_checkpoint(path: Path) -> dict:
     if not isinstance(ckpt, dict) or ckpt.get("format") != CKPT_FORMAT:
         raise DataError(
             f"not a graspdata G-RCenterNet checkpoint (expected format {CKPT_FORMAT!r}; a bare "
-            "backbone state dict goes to `train --backbone-weights`)",
+            "backbone state dict goes to training's `backbone_weights`)",
             path,
         )
     _check_fields(ckpt, path)
@@ -129,7 +129,7 @@ def resume_run(
     ck = load_checkpoint(path)
     if ModelConfig.from_dict(ck["model_config"]) != cfg.model or ck["input_size"] != cfg.input_size:
         raise UsageError(
-            f"--resume: {path} was trained as {ck['model_config']} at "
+            f"`resume`: {path} was trained as {ck['model_config']} at "
             f"{ck['input_size']} px; this command asks for {cfg.model.to_dict()} at "
             f"{cfg.input_size} px"
         )

@@ -113,7 +113,7 @@ class Letterbox:
 def read_depth(path) -> np.ndarray:
     """H×W float32 depth, holes filled and normalised (see the module docstring); DataError
     naming the file when it cannot be read or holds no valid value."""
-    from ..pointcloud import inpaint_holes
+    from ..converters.pointcloud import inpaint_holes
 
     d = read_plane(path, "depth").astype(np.float64)
     hole = ~np.isfinite(d) | (d <= 0)

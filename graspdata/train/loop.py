@@ -104,12 +104,13 @@ def prepare_out(out: Path, resume: bool, overwrite: bool) -> None:
         raise UsageError(f"output {out} exists and is not a folder")
     if resume:
         if not (out / "last.pt").is_file():
-            raise UsageError(f"--resume: {out / 'last.pt'} not found")
+            raise UsageError(f"`resume`: {out / 'last.pt'} not found")
         return
     if out.is_dir() and any(out.iterdir()):
         if not overwrite:
             raise UsageError(
-                f"run folder {out} is not empty (use --resume to continue it or --overwrite)"
+                f"run folder {out} is not empty "
+                "(use `resume=True` to continue it or `overwrite=True`)"
             )
         for f in RUN_FILES:
             (out / f).unlink(missing_ok=True)
@@ -176,7 +177,7 @@ def _start(
     if resume:
         state = RunState.from_dict(resume_run(out / "last.pt", cfg, model, opt, scaler))
         if state.epoch >= cfg.epochs:
-            raise UsageError(f"--resume: the run already has {state.epoch} of {cfg.epochs} epochs")
+            raise UsageError(f"`resume`: the run already has {state.epoch} of {cfg.epochs} epochs")
         say(f"resuming {out} after epoch {state.epoch}")
     net: torch.nn.Module = model
     if info.enabled:
@@ -371,7 +372,7 @@ class _Run:
         if not torch.isfinite(loss):
             raise DataError(
                 f"loss is {loss.item()} at {where}; "
-                "lower --lr or check the grasps (zero or huge sizes?)"
+                "lower `lr` or check the grasps (zero or huge sizes?)"
             )
         self.opt.zero_grad(set_to_none=True)
         self.scaler.scale(loss).backward()
