@@ -4,20 +4,27 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+BASE := $(VENV)/.installed-base
 
 .PHONY: setup demo test lint bench clean
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+# What the demo needs: graspdata and its dependencies (no torch: converting needs none).
+$(BASE): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e .
+	touch $(BASE)
+
+# What the tests need besides: the trainer's torch and the dev extra.
+$(STAMP): $(BASE)
 	# A CPU build of torch where none is installed (a bare `torch` pulls a multi-GB CUDA build).
 	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install --quiet torch==2.13.0
 	$(PY) -m pip install --quiet -e '.[dev,train]'
 	touch $(STAMP)
 
-demo: $(STAMP)
+demo: $(BASE)
 	rm -rf demo_out
 	$(VENV)/bin/graspdata convert sample_data/labelimg2 demo_out/cornell --to cornell
 
