@@ -369,3 +369,33 @@ def test_largest_allowed_size_is_accepted_by_the_check():
     from graspdata.limits import check_image_size
 
     assert check_image_size("size", (MAX_IMAGE_SIDE, 1)) == (MAX_IMAGE_SIDE, 1)
+
+
+def test_a_missing_optional_dependency_is_one_line_naming_the_extra(monkeypatch, tmp_path):
+    """`train` without torch installed: one error line that says how to install it."""
+    import builtins
+
+    from click.testing import CliRunner
+
+    from graspdata.cli import main
+
+    real = builtins.__import__
+
+    def no_torch(name, *args, **kwargs):
+        if name == "torch" or name.startswith("torch."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_torch)
+    for mod in [m for m in sys.modules if m == "torch" or m.startswith("torch.")]:
+        monkeypatch.delitem(sys.modules, mod)
+    for mod in [m for m in sys.modules if m.startswith("graspdata.train")]:
+        monkeypatch.delitem(sys.modules, mod)
+    data = Path(__file__).resolve().parents[1] / "sample_data" / "cornell"
+    r = CliRunner().invoke(main, ["train", str(data), "--out", str(tmp_path / "r")])
+    assert r.exit_code == 2, r.output
+    lines = r.output.strip().splitlines()
+    assert (
+        lines[-1].startswith("error: this command needs torch") and "graspdata[train]" in lines[-1]
+    )
+    assert "Traceback" not in r.output

@@ -20,6 +20,10 @@ from ..errors import GraspdataError, Interrupted, UsageError, from_os_error
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 
 
+# Optional dependencies: the extra of pyproject.toml that installs each.
+_EXTRAS = {"torch": "train", "onnx": "onnx", "onnxruntime": "onnx"}
+
+
 def handle_errors(fn: Callable) -> Callable:
     """Turn graspdata errors into one `error:` line on stderr and the documented exit code:
     1 for data errors, 2 for usage errors; an OSError becomes one of these (see
@@ -32,6 +36,14 @@ def handle_errors(fn: Callable) -> Callable:
         with _signals_raise():
             try:
                 return fn(*args, **kwargs)
+            except ModuleNotFoundError as e:
+                extra = _EXTRAS.get((e.name or "").split(".")[0])
+                if extra is None:
+                    raise
+                err = UsageError(
+                    f"this command needs {e.name}, which is not installed: pip install "
+                    f"'graspdata[{extra}]' (from a checkout: pip install -e '.[{extra}]')"
+                )
             except OSError as e:
                 err = from_os_error(e)
             except ValueError as e:
