@@ -344,12 +344,12 @@ def _image_checks(s: Sample, f: str, decode: bool, problems: list[Problem]):
     from .converters.imageinfo import image_size
 
     if s.image is None:
-        problems.append(Problem(ERROR, "missing-image", f, "no image file found", sample=s.id))
+        problems.append(Problem(WARNING, "missing-image", f, "no image file found", sample=s.id))
         return s.size
     p = Path(s.image)
     if not p.is_file():
         problems.append(
-            Problem(ERROR, "missing-image", f, f"image {p} does not exist", sample=s.id)
+            Problem(WARNING, "missing-image", f, f"image {p} does not exist", sample=s.id)
         )
         return s.size
     got = image_size(p)
