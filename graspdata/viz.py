@@ -16,7 +16,7 @@ import numpy as np
 
 from .dataset import Sample
 from .errors import DataError
-from .imageio import encode_image, read_rgb8
+from .imageio import read_rgb8
 from .schema import GraspSet
 
 RED = (255, 0, 0)
@@ -159,8 +159,3 @@ def contact_sheet(
                 cv2.LINE_AA,
             )
     return sheet
-
-
-def encode_png(rgb: np.ndarray) -> bytes:
-    """PNG bytes of an RGB image (:func:`graspdata.imageio.encode_image`)."""
-    return encode_image(rgb, ".png")

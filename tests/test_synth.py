@@ -10,7 +10,7 @@ from conftest import tree
 
 from graspdata import converters
 from graspdata.cli import main
-from graspdata.converters.pointcloud import encode_tiff_float
+from graspdata.imageio import encode_image
 from graspdata.synth import SHAPES, make_scene, scene_rng, scenes
 
 
@@ -202,7 +202,7 @@ def test_written_dataset_agrees_with_images(tmp_path):
 
 def test_depth_tiff_is_uncompressed_float32():
     d = np.arange(12, dtype=np.float32).reshape(3, 4) / 7
-    data = encode_tiff_float(d)
+    data = encode_image(d, ".tiff")
     # Uncompressed: the raw float32 bytes appear verbatim in the file.
     assert d.tobytes() in data
     back = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)

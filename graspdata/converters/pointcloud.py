@@ -216,13 +216,6 @@ def cloud_to_depth(
     return d.astype(np.float32)
 
 
-def encode_tiff_float(depth: np.ndarray) -> bytes:
-    """Uncompressed float32 TIFF bytes (GG-CNN-family loaders read no compressed TIFF)."""
-    from ..imageio import encode_image
-
-    return encode_image(np.asarray(depth, dtype=np.float32), ".tiff")
-
-
 def depth_name(cloud: Path) -> str:
     """``pcd0100.txt`` → ``pcd0100d.tiff``."""
     return f"{Path(cloud).stem}d.tiff"

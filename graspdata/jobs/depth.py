@@ -39,12 +39,11 @@ class DepthReport:
 
 
 def _convert(args: tuple[Path, Path, tuple[int, int], str, float]) -> str:
-    from ..converters.pointcloud import cloud_to_depth, encode_tiff_float
-    from ..outputs import atomic_write_bytes
+    from ..converters.pointcloud import cloud_to_depth
+    from ..imageio import write_image
 
     src, dst, size, holes, scale = args
-    d = cloud_to_depth(src, size, holes, scale)
-    atomic_write_bytes(dst, encode_tiff_float(d))
+    write_image(dst, cloud_to_depth(src, size, holes, scale))  # float32, uncompressed TIFF
     return str(dst)
 
 

@@ -53,9 +53,10 @@ class DrawReport:
 
 def draw(opts: DrawOptions, progress: Progress = None) -> DrawReport:
     """Write OUT/<id>.png per sample (and contact_sheet.png), atomically."""
-    from ..outputs import atomic_write_bytes, check_src_dst, safe_join, staged_dir
+    from ..imageio import write_image
+    from ..outputs import check_src_dst, safe_join, staged_dir
     from ..schema import GraspSet
-    from ..viz import contact_sheet, draw_sample, encode_png
+    from ..viz import contact_sheet, draw_sample
 
     check_src_dst(opts.data, opts.out)
     ds = converters.read(opts.data, opts.src_fmt, opts.read)
@@ -86,7 +87,7 @@ def draw(opts: DrawOptions, progress: Progress = None) -> DrawReport:
             if why:
                 rep.notes.append(f"{s.id}: {why} (drawn on a blank canvas)")
             rel = f"{s.id}.png"
-            atomic_write_bytes(safe_join(stage, rel), encode_png(img))
+            write_image(safe_join(stage, rel), img)
             rep.drawn.append(rel)
             if opts.sheet and len(thumbs) < opts.sheet_max:
                 thumbs.append(img)
@@ -95,7 +96,7 @@ def draw(opts: DrawOptions, progress: Progress = None) -> DrawReport:
                 progress(i + 1, len(samples))
         if opts.sheet:
             sheet = contact_sheet(thumbs, captions, opts.sheet_cols)
-            atomic_write_bytes(stage / "contact_sheet.png", encode_png(sheet))
+            write_image(stage / "contact_sheet.png", sheet)
     if unmatched:
         rep.notes.append(f"{unmatched} sample(s) have no predictions in {opts.preds}")
     return rep

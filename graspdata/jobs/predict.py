@@ -9,10 +9,8 @@ from pathlib import Path
 from .. import converters, predictions
 from ..converters.base import ReadOptions
 from ..errors import DataError, UsageError
+from ..imageio import IMAGE_EXTS
 from . import Progress, as_paths
-
-# TODO: graspdata.imageio
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 #: (id, image path, depth path or None): one image to predict on.
 Item = tuple[str, Path, Path | None]
@@ -133,7 +131,7 @@ def inputs(path: Path, fmt: str | None, read_opts: ReadOptions | None = None) ->
     """The images to predict on: a dataset's samples, or image files (ids: their paths
     relative to ``path``)."""
     if fmt is None:
-        if path.is_file() and path.suffix.lower() in IMAGE_SUFFIXES:
+        if path.is_file() and path.suffix.lower() in IMAGE_EXTS:
             fmt = "images"
         else:
             try:
@@ -157,8 +155,8 @@ def inputs(path: Path, fmt: str | None, read_opts: ReadOptions | None = None) ->
     files = sorted(
         p
         for p in path.rglob("*")
-        if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith(".")
+        if p.is_file() and p.suffix.lower() in IMAGE_EXTS and not p.name.startswith(".")
     )
     if not files:
-        raise DataError(f"no images ({', '.join(IMAGE_SUFFIXES)}) and no dataset found", path)
+        raise DataError(f"no images ({', '.join(IMAGE_EXTS)}) and no dataset found", path)
     return [(p.relative_to(path).as_posix(), p, None) for p in files]
