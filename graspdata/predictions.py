@@ -33,6 +33,7 @@ import numpy as np
 from . import angles
 from .dataset import Dataset
 from .errors import DataError
+from .maps import from_maps as from_maps  # graspdata.predictions.from_maps
 from .schema import GraspSet
 
 if TYPE_CHECKING:
@@ -238,13 +239,33 @@ def read_folder(path: Path, fmt: str | None = None, jobs: int = 1) -> Prediction
     return Predictions(entries, Path(path), "image", warnings)
 
 
+# -- output maps (GG-CNN family) ---------------------------------------------------------------
+def read_maps(path: Path, num_peaks: int | None = 1) -> Predictions:
+    """Predictions from ``.npz`` files of GG-CNN-style maps (:mod:`graspdata.maps`): one entry
+    per file (a folder's, or the one file given), named by the file stem."""
+    from . import maps
+
+    files = maps.find_npz(Path(path))
+    if not files:
+        raise DataError("no predictions: no .npz map files", path)
+    entries = [Entry(f.stem, maps.read_npz(f, num_peaks), f"maps {f.name!r}") for f in files]
+    return Predictions(entries, Path(path), "image")
+
+
 def read(
-    path: Path, default_jaw: float | None = None, fmt: str | None = None, jobs: int = 1
+    path: Path,
+    default_jaw: float | None = None,
+    fmt: str | None = None,
+    jobs: int = 1,
+    num_peaks: int | None = 1,
 ) -> Predictions:
-    """A predictions JSON file, or a dataset folder / annotation file of another format."""
+    """A predictions JSON file, ``.npz`` output maps (``fmt="maps"``, ``num_peaks`` grasps per
+    file, None: every peak), or a dataset folder / annotation file of another format."""
     path = Path(path)
     if not path.exists():
         raise DataError("no such file or folder", path)
+    if fmt == "maps" or (fmt is None and path.is_file() and path.suffix.lower() == ".npz"):
+        return read_maps(path, num_peaks)
     if path.is_file() and (fmt is None and path.suffix.lower() == ".json"):
         return read_json(path, default_jaw)
     if fmt == "json":

@@ -41,8 +41,9 @@ def _top_k(ctx, param, value: str) -> int | None:
 )
 @click.option(
     "--pred-format",
-    type=click.Choice(["json", *_FORMATS]),
-    help="Format of PREDS (default: json for a .json file, else detected like --gt).",
+    type=click.Choice(["json", "maps", *_FORMATS]),
+    help="Format of PREDS (default: json for a .json file, maps for .npz output maps of the "
+    "GG-CNN family, else detected like --gt).",
 )
 @click.option(
     "--iou",

@@ -30,10 +30,11 @@ PER_IMAGE_COLUMNS = [
 
 @dataclass(frozen=True)
 class ScoreOptions:
-    """``preds``: a predictions JSON file or a dataset (``pred_fmt``: "json" or a format;
-    None: json for a .json file, else detected). ``top_k`` None: any prediction may be the
-    correct one. ``gt_corners`` None: the default of ``iou_mode``. ``per_image``: also write
-    the per-image CSV there. The rest: :func:`graspdata.scoring.score`."""
+    """``preds``: a predictions JSON file, ``.npz`` output maps or a dataset (``pred_fmt``:
+    "json", "maps" or a format; None: json for a .json file, maps for a .npz file, else
+    detected); maps give ``top_k`` grasps each (all their peaks for None). ``top_k`` None:
+    any prediction may be the correct one. ``gt_corners`` None: the default of ``iou_mode``.
+    ``per_image``: also write the per-image CSV there. The rest: :func:`graspdata.scoring.score`."""
 
     preds: Path
     gt: Path
@@ -84,7 +85,7 @@ def score(
         )
     _tick(progress, 1)
     say(f"reading predictions {opts.preds} ...")
-    pr = predictions.read(opts.preds, opts.default_jaw, opts.pred_fmt, opts.jobs)
+    pr = predictions.read(opts.preds, opts.default_jaw, opts.pred_fmt, opts.jobs, opts.top_k)
     by_id, warns = predictions.match(pr, gt, opts.ignore_unknown)
     for w in pr.warnings + warns:
         say(f"warning: {w}")

@@ -1,0 +1,190 @@
+"""Grasps from the pixel-wise output maps of the GG-CNN family (GG-CNN, GR-ConvNet): a quality
+map, an angle map (or the cos 2θ / sin 2θ maps it comes from) and a width map, decoded the way
+their ``detect_grasps`` does, and ``.npz`` files of such maps read as predictions.
+
+Decoding: the peaks of the quality map (:func:`peaks`, the rule of scikit-image's
+``peak_local_max`` with ``exclude_border=True``), each one grasp centred on its pixel (x = column,
+y = row), angle and opening read at that pixel, score = quality there. Angles are in the
+family's convention (radians, counter-clockwise on screen, :mod:`graspdata.angles` ``ggcnn``);
+the width map is the opening w in pixels (``post_process_output`` has already multiplied the
+network's output by 150 there), and the jaw h is w / 2 unless given.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import angles
+from .errors import DataError
+from .schema import GraspSet
+
+MIN_DISTANCE = 20
+THRESHOLD = 0.2
+DEFAULT_OPENING = 60.0  # the family's Grasp() default length when no width map is given
+JAW_RATIO = 0.5
+NPZ_KEYS = ("quality", "angle", "cos", "sin", "width", "jaw", "origin", "scale")
+
+
+def peaks(
+    quality: np.ndarray,
+    min_distance: int = MIN_DISTANCE,
+    threshold: float | None = THRESHOLD,
+    num_peaks: int | None = 1,
+) -> np.ndarray:
+    """(row, col) of the peaks of ``quality``, best first, as ``peak_local_max(quality,
+    min_distance, threshold_abs=threshold, num_peaks=num_peaks)`` finds them: pixels equal to
+    the maximum of their (2·min_distance + 1)² window, strictly above ``threshold`` (None: the
+    map's minimum), at least ``min_distance`` pixels from every edge; sorted by value (ties in
+    row-major order), then greedily thinned so that no two kept peaks are closer than
+    ``min_distance`` (Chebyshev distance); the first ``num_peaks`` (None: all). A constant map
+    has no peaks."""
+    import cv2
+
+    q = np.asarray(quality, dtype=np.float64)
+    if q.ndim != 2:
+        raise ValueError(f"the quality map must be 2-D, got shape {q.shape}")
+    md = int(min_distance)
+    if md < 0:
+        raise ValueError("min_distance must be ≥ 0")
+    size = 2 * md + 1
+    local_max = cv2.dilate(q, np.ones((size, size), np.uint8), borderType=cv2.BORDER_REPLICATE)
+    mask = q == local_max
+    if mask.all():
+        return np.zeros((0, 2), dtype=np.int64)
+    mask &= q > (q.min() if threshold is None else threshold)
+    if md:
+        mask[:md] = mask[-md:] = False
+        mask[:, :md] = mask[:, -md:] = False
+    rows, cols = np.nonzero(mask)
+    order = np.argsort(-q[rows, cols], kind="stable")
+    cand = np.stack([rows[order], cols[order]], axis=1).astype(np.int64)
+    if md > 1:
+        cand = _spaced(cand, md, num_peaks)
+    return cand if num_peaks is None else cand[:num_peaks]
+
+
+def _spaced(cand: np.ndarray, spacing: int, max_out: int | None) -> np.ndarray:
+    """Keep candidates in order, dropping any closer than ``spacing`` to one already kept."""
+    kept: list[int] = []
+    for i in range(len(cand)):
+        if kept:
+            d = np.abs(cand[kept] - cand[i]).max(axis=1)
+            if (d < spacing).any():
+                continue
+        kept.append(i)
+        if max_out is not None and len(kept) >= max_out:
+            break
+    return cand[kept]
+
+
+def angle_from_cos_sin(cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
+    """The angle map of the family's cos 2θ / sin 2θ outputs: atan2(sin, cos) / 2."""
+    return np.arctan2(np.asarray(sin, np.float64), np.asarray(cos, np.float64)) / 2.0
+
+
+def from_maps(
+    quality,
+    angle=None,
+    width=None,
+    *,
+    cos=None,
+    sin=None,
+    jaw=None,
+    min_distance: int = MIN_DISTANCE,
+    threshold: float | None = THRESHOLD,
+    num_peaks: int | None = 1,
+    convention: str = "ggcnn",
+    origin: tuple[float, float] = (0.0, 0.0),
+    scale: float = 1.0,
+) -> GraspSet:
+    """Grasps at the peaks of ``quality`` (see :func:`peaks`), best first, scored by it.
+
+    ``angle`` (radians in ``convention``) or ``cos`` and ``sin`` (of twice the angle) give the
+    angle; ``width`` the opening w in map pixels (None: 60, the family's default); ``jaw`` the
+    jaw h, a number or a map (None: w / 2). Every map has the quality map's shape. ``origin``
+    (x, y) and ``scale`` place map pixels in the image: x = origin_x + column / scale, sizes
+    divided by ``scale`` too (a 300×300 crop of a 1024 image resized to 300: scale 300/1024).
+    """
+    q = np.asarray(quality, dtype=np.float64)
+    if angle is None:
+        if cos is None or sin is None:
+            raise ValueError("give the angle map, or both the cos and sin maps")
+        angle = angle_from_cos_sin(cos, sin)
+    maps = {"angle": angle, "width": width, "jaw": jaw}
+    for name, m in maps.items():
+        if m is not None and np.ndim(m) == 2 and np.shape(m) != q.shape:
+            raise ValueError(f"the {name} map has shape {np.shape(m)}, the quality map {q.shape}")
+    if not np.isfinite(q).all():
+        raise ValueError("the quality map holds NaN or infinite values")
+    if not scale > 0:
+        raise ValueError("scale must be > 0")
+    pk = peaks(q, min_distance, threshold, num_peaks)
+    r, c = pk[:, 0], pk[:, 1]
+
+    def at(m, default):
+        if m is None:
+            return np.full(len(pk), default, dtype=np.float64)
+        m = np.asarray(m, dtype=np.float64)
+        return m[r, c] if m.ndim == 2 else np.broadcast_to(m, (len(pk),)).copy()
+
+    w = at(width, DEFAULT_OPENING)
+    h = JAW_RATIO * w if jaw is None else at(jaw, np.nan)
+    a = at(angle, np.nan)
+    phi = angles.get(convention).to_pivot(a)  # keeps the facing: corners as the family's
+    x, y = origin[0] + c / scale, origin[1] + r / scale
+    return GraspSet.from_params(x, y, np.abs(w) / scale, np.abs(h) / scale, phi, score=q[r, c])
+
+
+def read_npz(path: Path, num_peaks: int | None = 1, **kw) -> GraspSet:
+    """The grasps of one ``.npz`` file of maps (keys: ``NPZ_KEYS``; ``quality`` and ``angle`` or
+    ``cos`` + ``sin`` required); a DataError naming the file for a bad one. ``kw``: the
+    peak rule of :func:`from_maps`."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError) as e:
+        raise DataError(f"not a readable .npz file ({e})", path) from None
+    unknown = sorted(set(arrays) - set(NPZ_KEYS))
+    if unknown:
+        raise DataError(f"unknown key {unknown[0]!r} (known: {', '.join(NPZ_KEYS)})", path)
+    if "quality" not in arrays:
+        raise DataError("no 'quality' map", path)
+    if "angle" not in arrays and not {"cos", "sin"} <= set(arrays):
+        raise DataError("no 'angle' map (nor both 'cos' and 'sin')", path)
+    q = arrays["quality"]
+    if q.ndim != 2:
+        q = q.squeeze()
+    origin = arrays.get("origin", np.zeros(2))
+    if origin.shape != (2,):
+        raise DataError(f"'origin' must hold 2 numbers (x, y), got shape {origin.shape}", path)
+    try:
+        return from_maps(
+            q,
+            _squeeze(arrays.get("angle")),
+            _squeeze(arrays.get("width")),
+            cos=_squeeze(arrays.get("cos")),
+            sin=_squeeze(arrays.get("sin")),
+            jaw=_squeeze(arrays.get("jaw")),
+            num_peaks=num_peaks,
+            origin=(float(origin[0]), float(origin[1])),
+            scale=float(arrays.get("scale", 1.0)),
+            **kw,
+        )
+    except ValueError as e:
+        raise DataError(str(e), path) from None
+
+
+def _squeeze(a: np.ndarray | None) -> np.ndarray | None:
+    """(1, H, W) or (1, 1, H, W), as a network writes them, → (H, W)."""
+    return a if a is None or a.ndim <= 2 else a.squeeze()
+
+
+def find_npz(path: Path) -> list[Path]:
+    """``path`` itself (one .npz file) or the .npz files under a folder, sorted."""
+    path = Path(path)
+    if path.is_file():
+        return [path]
+    return sorted(p for p in path.rglob("*.npz") if p.is_file())
