@@ -3,11 +3,11 @@
 Every convention is defined by how it maps a box (w, h, angle) to our pivot: the direction φ of
 the opening edge ``w`` (p0→p1), in radians, clockwise on screen (y down), in [0, 2π). The
 ``image`` convention (ours) is φ mod π. Conventions whose range is 2π long (``labelimg2``,
-``clock-deg``, ``opencv`` input) keep the facing; the others fold it away, which changes nothing
+``clock-deg``, ``torchvision``, ``opencv`` input) keep the facing; the others fold it away, which changes nothing
 for a grasp (θ and θ + π are one grasp).
 
 Conventions that tie the angle to the longer edge (``le90``, ``le135``) or to a quarter turn
-(``oc``) swap w and h where needed: use :func:`box_to` / :func:`box_from` for boxes. The
+(``oc``, ``oc-0x``) swap w and h where needed: use :func:`box_to` / :func:`box_from` for boxes. The
 angle-only :func:`convert` assumes the angle given describes the same edge in both.
 """
 
@@ -21,8 +21,11 @@ TWO_PI = 2 * np.pi
 HALF_PI = np.pi / 2
 
 
-def _wrap(a: np.ndarray, start: float, period: float) -> np.ndarray:
-    """Fold ``a`` into [start, start + period)."""
+def _wrap(a: np.ndarray, start: float, period: float, open_start: bool = False) -> np.ndarray:
+    """Fold ``a`` into [start, start + period), or (start, start + period] with
+    ``open_start``."""
+    if open_start:
+        return 2 * start + period - _wrap(2 * start + period - np.asarray(a), start, period)
     out = np.mod(np.asarray(a, dtype=np.float64) - start, period)
     out = np.where(out >= period, 0.0, out)  # np.mod may round up to the period itself
     return out + start
@@ -33,7 +36,8 @@ class Convention:
     """One named angle convention. ``unit`` is "rad" or "deg"; ``sign`` +1 clockwise on screen,
     −1 counter-clockwise; values are folded into [start, start + period) (in the convention's
     own unit); ``long_edge`` makes the angle describe the longer side (w ≥ h, swapping w and h);
-    ``quarter`` folds into a quarter turn, swapping w and h (mmrotate ``oc``)."""
+    ``quarter`` folds into a quarter turn, swapping w and h (mmrotate ``oc``); ``open_start``
+    makes the range (start, start + period] instead (mmrotate 0.x ``oc``)."""
 
     name: str
     description: str
@@ -43,6 +47,7 @@ class Convention:
     period: float = np.pi
     long_edge: bool = False
     quarter: bool = False
+    open_start: bool = False
 
     def _scale(self) -> float:
         return 180.0 / np.pi if self.unit == "deg" else 1.0
@@ -55,7 +60,7 @@ class Convention:
     def from_pivot(self, phi: np.ndarray) -> np.ndarray:
         """φ → convention angle, folded into its range."""
         a = self.sign * np.asarray(phi, dtype=np.float64) * self._scale()
-        return _wrap(a, self.start, self.period)
+        return _wrap(a, self.start, self.period, self.open_start)
 
 
 _DEG = 180.0
@@ -108,6 +113,21 @@ CONVENTIONS: dict[str, Convention] = {
             quarter=True,
         ),
         Convention(
+            "oc-0x",
+            "mmrotate 0.x oc: radians (0, π/2], clockwise, w/h swapped to fit",
+            period=HALF_PI,
+            quarter=True,
+            open_start=True,
+        ),
+        Convention(
+            "torchvision",
+            "torchvision CXCYWHR (and detectron2): degrees [-180, 180), counter-clockwise",
+            unit="deg",
+            sign=-1,
+            start=-_DEG,
+            period=2 * _DEG,
+        ),
+        Convention(
             "opencv",
             "OpenCV RotatedRect: degrees, clockwise on screen, width edge; "
             "written in [0, 180), read in any range",
@@ -132,14 +152,15 @@ def convert(values, src: str, dst: str) -> np.ndarray:
 
     Without w and h nothing can be swapped, so ``le90``/``le135`` values assume that edge is
     the longer one, and ``oc`` values are folded into a half turn [-π/2, π/2) rather than its
-    quarter: values in [0, π/2) there mean "swap w and h" (see :func:`needs_swap`). That keeps
+    quarter: values in [0, π/2) there mean "swap w and h" (see :func:`needs_swap`; ``oc-0x``:
+    (0, π], and values in (π/2, π]). That keeps
     every A → B → A round trip the same grasp angle. For boxes use :func:`box_to`.
     """
     phi = get(src).to_pivot(values)
     conv = get(dst)
     if conv.quarter:
         half = conv.sign * phi * conv._scale()
-        return _wrap(half, conv.start, 2 * conv.period)
+        return _wrap(half, conv.start, 2 * conv.period, conv.open_start)
     return conv.from_pivot(phi)
 
 
@@ -150,6 +171,8 @@ def needs_swap(values, conv: str) -> np.ndarray:
     v = np.asarray(values, dtype=np.float64)
     if not c.quarter:
         return np.zeros(v.shape, dtype=bool)
+    if c.open_start:
+        return (v <= c.start) | (v > c.start + c.period)
     return (v < c.start) | (v >= c.start + c.period)
 
 

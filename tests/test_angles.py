@@ -30,6 +30,10 @@ PI = np.pi
         (-0.5, "le135", "image", PI - 0.5),
         (3.0, "image", "le135", 3.0 - PI),  # 3.0 > 3π/4 = 2.356, folded to 3.0 − π
         (2.0, "image", "rolabelimg", 2.0),
+        (PI / 6, "image", "torchvision", -30.0),  # torchvision counts counter-clockwise
+        (-150.0, "torchvision", "image", 5 * PI / 6),
+        (0.3, "image", "oc-0x", 0.3),
+        (0.0, "image", "oc-0x", PI),  # the half turn (0, π]: π means "swap w and h"
     ],
 )
 def test_hand_worked_conversions(value, src, dst, expected):
@@ -52,6 +56,93 @@ def test_box_level_oc_quarter_fold():
     np.testing.assert_allclose(w, [5, 10])
     np.testing.assert_allclose(h, [10, 5])
     np.testing.assert_allclose(a, [0.1 - PI / 2, 1.7 - PI])  # 1.7 − π: same edge, no swap
+
+
+def test_box_level_oc_0x_range_is_open_at_zero():
+    # θ = 0: mmrotate 0.x wants (0, π/2], so the box turns to its h edge at π/2 (swapped)
+    w, h, a = A.box_to("oc-0x", [10.0, 10.0, 10.0], [5.0, 5.0, 5.0], [0.0, PI / 2, 1.7])
+    np.testing.assert_allclose(w, [5, 10, 5])
+    np.testing.assert_allclose(h, [10, 5, 10])
+    np.testing.assert_allclose(a, [PI / 2, PI / 2, 1.7 - PI / 2])
+    assert A.needs_swap([PI, PI / 2, 0.0], "oc-0x").tolist() == [True, False, True]
+
+
+def _mmrotate0_poly2obb_oc(corners):
+    """mmrotate 0.x poly2obb_np_oc: cv2.minAreaRect, then turned into (0°, 90°]."""
+    import cv2
+
+    (x, y), (w, h), a = cv2.minAreaRect(corners.astype(np.float32))
+    while not 0 < a <= 90:
+        if a == -90:
+            a += 180
+        else:
+            a += 90
+            w, h = h, w
+    return w, h, np.radians(a)
+
+
+def _mmrotate0_obb2poly_oc(x, y, w, h, a):
+    """mmrotate 0.x obb2poly_np_oc: the four corners of (x, y, w, h, a)."""
+    wx, wy = w / 2 * np.cos(a), w / 2 * np.sin(a)
+    hx, hy = -h / 2 * np.sin(a), h / 2 * np.cos(a)
+    return np.array(
+        [
+            [x - wx - hx, y - wy - hy],
+            [x + wx - hx, y + wy - hy],
+            [x + wx + hx, y + wy + hy],
+            [x - wx + hx, y - wy + hy],
+        ]
+    )
+
+
+def test_oc_0x_matches_mmrotate_0x():
+    from graspdata.schema import corners_from_params
+
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        w, h, t = rng.uniform(5, 80), rng.uniform(5, 80), rng.uniform(0, PI)
+        w2, h2, a = (v[0] for v in A.box_to("oc-0x", [w], [h], [t]))
+        corners = corners_from_params(100.0, 50.0, w, h, t)
+        mw, mh, ma = _mmrotate0_poly2obb_oc(corners)
+        if min(abs(a), abs(a - PI / 2)) > 1e-3:  # away from the range's ends (float32 there)
+            assert (w2, h2, a) == (
+                pytest.approx(mw, abs=1e-3),
+                pytest.approx(mh, abs=1e-3),
+                pytest.approx(ma, abs=1e-5),
+            )
+        back = _mmrotate0_obb2poly_oc(100.0, 50.0, w2, h2, a)
+        np.testing.assert_allclose(_as_set(back), _as_set(corners), atol=1e-9)
+
+
+def _torchvision_cxcywhr_to_xyxyxyxy(cx, cy, w, h, r):
+    """torchvision's box_convert cxcywhr → xywhr → xyxyxyxy (degrees, counter-clockwise)."""
+    c, s = np.cos(np.radians(r)), np.sin(np.radians(r))
+    x1, y1 = cx - w / 2 * c - h / 2 * s, cy - h / 2 * c + w / 2 * s
+    x3, y3 = x1 + w * c, y1 - w * s
+    x2, y2 = x3 + h * s, y3 + h * c
+    x4, y4 = x1 + h * s, y1 + h * c
+    return np.array([[x1, y1], [x3, y3], [x2, y2], [x4, y4]])
+
+
+def test_torchvision_matches_its_box_convert():
+    from graspdata.schema import corners_from_params
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        w, h, t = rng.uniform(5, 80), rng.uniform(5, 80), rng.uniform(0, PI)
+        w2, h2, r = (v[0] for v in A.box_to("torchvision", [w], [h], [t]))
+        ours = corners_from_params(10.0, 20.0, w, h, t)
+        theirs = _torchvision_cxcywhr_to_xyxyxyxy(10.0, 20.0, w2, h2, r)
+        np.testing.assert_allclose(_as_set(theirs), _as_set(ours), atol=1e-9)
+        # and their xyxyxyxy → xywhr angle, atan2(y1 − y3, x3 − x1), of their own corners
+        (x1, y1), (x3, y3) = theirs[0], theirs[1]
+        assert np.degrees(np.arctan2(y1 - y3, x3 - x1)) == pytest.approx(r)
+
+
+def _as_set(c):
+    return np.sort(
+        np.round(np.asarray(c), 9).reshape(-1, 4, 2).view(complex).reshape(-1, 4), axis=1
+    )
 
 
 def _polygon(w, h, t):
@@ -116,6 +207,13 @@ def test_cli_prints_one_value_per_line_and_round_trips():
         main, ["angles", "--from", "image", "--to", "jacquard", *map(str, vals)]
     )
     assert [float(x) for x in r2.output.split()] == pytest.approx([-45.0, 30.0])
+
+
+def test_cli_lists_every_convention():
+    r = CliRunner().invoke(main, ["angles", "--list"])
+    assert r.exit_code == 0
+    names = [line.split()[0] for line in r.output.splitlines()]
+    assert names == list(A.CONVENTIONS) and {"torchvision", "oc-0x", "oc"} <= set(names)
 
 
 def test_cli_unknown_convention_is_a_usage_error():
