@@ -3,8 +3,8 @@
 Every convention is defined by how it maps a box (w, h, angle) to our pivot: the direction φ of
 the opening edge ``w`` (p0→p1), in radians, clockwise on screen (y down), in [0, 2π). The
 ``image`` convention (ours) is φ mod π. Conventions whose range is 2π long (``labelimg2``,
-``clock-deg``, ``torchvision``, ``opencv`` input) keep the facing; the others fold it away, which changes nothing
-for a grasp (θ and θ + π are one grasp).
+``clock-deg``, ``torchvision``, ``opencv`` input) keep the facing; the others fold it away,
+which changes nothing for a grasp (θ and θ + π are one grasp).
 
 Conventions that tie the angle to the longer edge (``le90``, ``le135``) or to a quarter turn
 (``oc``, ``oc-0x``) swap w and h where needed: use :func:`box_to` / :func:`box_from` for boxes. The
@@ -24,9 +24,9 @@ HALF_PI = np.pi / 2
 def _wrap(a: np.ndarray, start: float, period: float, open_start: bool = False) -> np.ndarray:
     """Fold ``a`` into [start, start + period), or (start, start + period] with
     ``open_start``."""
-    if open_start:
-        return 2 * start + period - _wrap(2 * start + period - np.asarray(a), start, period)
     out = np.mod(np.asarray(a, dtype=np.float64) - start, period)
+    if open_start:
+        return np.where(out <= 0.0, period, out) + start
     out = np.where(out >= period, 0.0, out)  # np.mod may round up to the period itself
     return out + start
 
