@@ -172,6 +172,20 @@ class GraspSet:
             data=self.data,
         )
 
+    def to_supervision(self):
+        """These grasps as ``supervision.Detections`` (the ``supervision`` extra; see
+        :mod:`graspdata.interop.supervision`)."""
+        from .interop.supervision import to_supervision
+
+        return to_supervision(self)
+
+    @classmethod
+    def from_supervision(cls, detections) -> GraspSet:
+        """Grasps from ``supervision.Detections`` (see :mod:`graspdata.interop.supervision`)."""
+        from .interop.supervision import from_supervision
+
+        return from_supervision(detections)
+
     def positives(self) -> GraspSet:
         return self[self.label]
 

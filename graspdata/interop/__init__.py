@@ -1,0 +1,1 @@
+"""Adapters to other libraries' detection types (each imports its library lazily)."""
