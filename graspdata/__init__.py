@@ -16,6 +16,18 @@ __all__ = [
     "UsageError",
     "corners_from_params",
     "params_from_corners",
+    "read",
     "read_image",
+    "score",
     "wrap_pi",
+    "write",
 ]
+_LAZY = ("read", "write", "score")  # graspdata.api, imported on first use
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        from . import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'graspdata' has no attribute {name!r}")

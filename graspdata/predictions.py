@@ -175,7 +175,8 @@ def to_json(
     poses: Mapping[str, Poses] | None = None,
     frame: str = "camera",
 ) -> dict:
-    """The predictions document of ``preds`` (image id → grasps with scores). With ``poses``
+    """The predictions document of ``preds`` (image id → grasps; a NaN score is left out, so
+    write all of an image's grasps with scores or none). With ``poses``
     (image id → one pose row a grasp), each grasp gets its "pose" (null where it has none)
     and ``meta.pose`` states the ``frame`` and how many grasps have no pose, by reason."""
     entries = []
@@ -187,7 +188,7 @@ def to_json(
                 "w": float(g.w[i]),
                 "h": float(g.h[i]),
                 "theta": float(g.theta[i]),
-                "score": float(g.score[i]),
+                **({} if math.isnan(g.score[i]) else {"score": float(g.score[i])}),
             }
             for i in range(len(g))
         ]

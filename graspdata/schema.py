@@ -124,6 +124,16 @@ class GraspSet:
     def __len__(self) -> int:
         return self.corners.shape[0]
 
+    def __repr__(self) -> str:
+        from .display import grasps_repr
+
+        return grasps_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .display import grasps_html
+
+        return grasps_html(self)
+
     def __getitem__(self, index) -> GraspSet:
         """Index, slice, boolean mask or index array → a new GraspSet (always a set)."""
         if isinstance(index, (int, np.integer)):

@@ -101,6 +101,47 @@ class ScoreReport:
         v = self.top1_angle_error[np.isfinite(self.top1_angle_error)]
         return float(v.mean()) if v.size else float("nan")
 
+    def rows(self) -> list[dict]:
+        """One record per ground-truth image (``PER_IMAGE_COLUMNS``, angles in degrees); None
+        where a value does not exist (no prediction, no positive ground truth)."""
+        out = []
+        for i, sid in enumerate(self.ids):
+            has = bool(self.n_pred[i])
+            vals = [
+                sid,
+                int(self.n_gt[i]),
+                int(self.n_pred[i]),
+                bool(self.correct[i]),
+                _finite(self.top1_iou[i]),
+                _finite(np.degrees(self.top1_angle_error[i])),
+                _finite(self.match_iou[i]) if has else None,
+                int(self.first_correct[i]) or None,
+            ]
+            out.append(dict(zip(PER_IMAGE_COLUMNS, vals, strict=True)))
+        return out
+
+    def to_dataframe(self):
+        """:meth:`rows` as a pandas DataFrame, one row per image (NaN where None)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.rows(), columns=PER_IMAGE_COLUMNS)
+
+
+PER_IMAGE_COLUMNS = [
+    "image",
+    "gt_positive",
+    "predictions",
+    "correct",
+    "top1_iou",
+    "top1_angle_error_deg",
+    "match_iou",
+    "first_correct_rank",
+]
+
+
+def _finite(v) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
 
 def rank_order(score: np.ndarray) -> np.ndarray:
     """Indices from best to worst: higher score first, NaN scores last, ties in file order."""

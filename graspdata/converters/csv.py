@@ -304,6 +304,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         rep.notes.append("depth and mask images are not stored in the CSV format")
     sub = Dataset(samples=kept)
     df = sub.to_dataframe()
+    df["label"] = np.where(df["label"].to_numpy(bool), "positive", "negative")
     counts = np.array([len(s.grasps) for s in kept], dtype=np.int64)
     df["image"] = np.repeat(np.array(images, dtype=object), counts) if kept else []
     df["_order"] = np.repeat(np.arange(len(kept)), counts)

@@ -16,17 +16,6 @@ from ..errors import UsageError
 from ..outputs import atomic_write_text
 from . import Progress, as_paths
 
-PER_IMAGE_COLUMNS = [
-    "image",
-    "gt_positive",
-    "predictions",
-    "correct",
-    "top1_iou",
-    "top1_angle_error_deg",
-    "match_iou",
-    "first_correct_rank",
-]
-
 
 @dataclass(frozen=True)
 class ScoreOptions:
@@ -129,7 +118,7 @@ def score(
             "grasps": pr.n_grasps,
         },
         "per_image_csv": None if opts.per_image is None else str(opts.per_image),
-        "per_image": per_image_rows(report),
+        "per_image": report.rows(),
     }
     return ScoreReport(report, summary)
 
@@ -141,26 +130,6 @@ def _tick(progress: Progress, done: int) -> None:
 
 def _num(v: float) -> float | None:
     return None if v is None or not math.isfinite(v) else float(v)
-
-
-def per_image_rows(report: scoring.ScoreReport) -> list[dict]:
-    """One record per ground-truth image (PER_IMAGE_COLUMNS); None where a value does not
-    exist (no prediction)."""
-    rows = []
-    for i, sid in enumerate(report.ids):
-        has = bool(report.n_pred[i])
-        vals = [
-            sid,
-            int(report.n_gt[i]),
-            int(report.n_pred[i]),
-            bool(report.correct[i]),
-            _num(report.top1_iou[i]),
-            _num(math.degrees(report.top1_angle_error[i])),
-            _num(report.match_iou[i]) if has else None,
-            int(report.first_correct[i]) or None,
-        ]
-        rows.append(dict(zip(PER_IMAGE_COLUMNS, vals, strict=True)))
-    return rows
 
 
 def _cell(v) -> str:
@@ -175,7 +144,7 @@ def per_image_csv(report: scoring.ScoreReport) -> str:
     """The per-image records as CSV: empty cells for None, correct as true / false."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(PER_IMAGE_COLUMNS)
-    for row in per_image_rows(report):
+    w.writerow(scoring.PER_IMAGE_COLUMNS)
+    for row in report.rows():
         w.writerow([_cell(v) for v in row.values()])
     return buf.getvalue()
