@@ -32,7 +32,7 @@ import numpy as np
 
 from . import angles
 from .dataset import Dataset
-from .errors import DataError
+from .errors import DataError, UsageError
 from .maps import from_maps as from_maps  # graspdata.predictions.from_maps
 from .schema import GraspSet
 
@@ -261,7 +261,8 @@ def read(
     num_peaks: int | None = 1,
 ) -> Predictions:
     """A predictions JSON file, ``.npz`` output maps (``fmt="maps"``, ``num_peaks`` grasps per
-    file, None: every peak), or a dataset folder / annotation file of another format."""
+    file, None: every peak; a folder of them whose format is not detected is read as maps),
+    or a dataset folder / annotation file of another format."""
     path = Path(path)
     if not path.exists():
         raise DataError("no such file or folder", path)
@@ -271,7 +272,14 @@ def read(
         return read_json(path, default_jaw)
     if fmt == "json":
         return read_json(path, default_jaw)
-    return read_folder(path, fmt, jobs)
+    try:
+        return read_folder(path, fmt, jobs)
+    except UsageError:
+        from .maps import find_npz
+
+        if fmt is None and path.is_dir() and find_npz(path):  # a folder of maps, undetected
+            return read_maps(path, num_peaks)
+        raise
 
 
 # -- matching to the ground truth --------------------------------------------------------------

@@ -173,6 +173,8 @@ def test_score_reads_a_folder_of_maps(tmp_path):
     assert rows["a"]["correct"] and not rows["b"]["correct"]
     assert rows["b"]["top1_angle_error_deg"] == pytest.approx(45.0)
     assert rep["predictions"]["grasps"] == 2
+    code, out = run_cli("score", maps, "--gt", gt, "--json")  # detected: a folder of maps
+    assert code == 0 and json.loads(out[out.index("{") :])["correct"] == 1
 
 
 def test_bad_npz_is_one_line_naming_the_file(tmp_path):
