@@ -10,7 +10,7 @@ from pathlib import Path
 from .converters.base import ReadOptions, WriteOptions, WriteReport
 from .dataset import Dataset
 from .schema import GraspSet
-from .scoring import ScoreReport
+from .scoring import IOU_THRESHOLD, ScoreReport
 
 
 def read(path, fmt: str | None = None, jobs: int = 1, **options) -> Dataset:
@@ -35,7 +35,7 @@ def write(ds: Dataset, out, fmt: str, overwrite: bool = False, **options) -> Wri
 def score(
     preds,
     gt,
-    iou_threshold: float = 0.25,
+    iou_threshold: float = IOU_THRESHOLD,
     angle_deg: float = 30.0,
     top_k: int | None = 1,
     iou_mode: str = "exact",
