@@ -32,7 +32,8 @@ import numpy as np
 
 from . import angles
 from .dataset import Dataset
-from .errors import DataError
+from .errors import DataError, UsageError
+from .maps import from_maps as from_maps  # graspdata.predictions.from_maps
 from .schema import GraspSet
 
 if TYPE_CHECKING:
@@ -174,7 +175,8 @@ def to_json(
     poses: Mapping[str, Poses] | None = None,
     frame: str = "camera",
 ) -> dict:
-    """The predictions document of ``preds`` (image id → grasps with scores). With ``poses``
+    """The predictions document of ``preds`` (image id → grasps; a NaN score is left out, so
+    write all of an image's grasps with scores or none). With ``poses``
     (image id → one pose row a grasp), each grasp gets its "pose" (null where it has none)
     and ``meta.pose`` states the ``frame`` and how many grasps have no pose, by reason."""
     entries = []
@@ -186,7 +188,7 @@ def to_json(
                 "w": float(g.w[i]),
                 "h": float(g.h[i]),
                 "theta": float(g.theta[i]),
-                "score": float(g.score[i]),
+                **({} if math.isnan(g.score[i]) else {"score": float(g.score[i])}),
             }
             for i in range(len(g))
         ]
@@ -238,18 +240,46 @@ def read_folder(path: Path, fmt: str | None = None, jobs: int = 1) -> Prediction
     return Predictions(entries, Path(path), "image", warnings)
 
 
+# -- output maps (GG-CNN family) ---------------------------------------------------------------
+def read_maps(path: Path, num_peaks: int | None = 1) -> Predictions:
+    """Predictions from ``.npz`` files of GG-CNN-style maps (:mod:`graspdata.maps`): one entry
+    per file (a folder's, or the one file given), named by the file stem."""
+    from . import maps
+
+    files = maps.find_npz(Path(path))
+    if not files:
+        raise DataError("no predictions: no .npz map files", path)
+    entries = [Entry(f.stem, maps.read_npz(f, num_peaks), f"maps {f.name!r}") for f in files]
+    return Predictions(entries, Path(path), "image")
+
+
 def read(
-    path: Path, default_jaw: float | None = None, fmt: str | None = None, jobs: int = 1
+    path: Path,
+    default_jaw: float | None = None,
+    fmt: str | None = None,
+    jobs: int = 1,
+    num_peaks: int | None = 1,
 ) -> Predictions:
-    """A predictions JSON file, or a dataset folder / annotation file of another format."""
+    """A predictions JSON file, ``.npz`` output maps (``fmt="maps"``, ``num_peaks`` grasps per
+    file, None: every peak; a folder of them whose format is not detected is read as maps),
+    or a dataset folder / annotation file of another format."""
     path = Path(path)
     if not path.exists():
         raise DataError("no such file or folder", path)
+    if fmt == "maps" or (fmt is None and path.is_file() and path.suffix.lower() == ".npz"):
+        return read_maps(path, num_peaks)
     if path.is_file() and (fmt is None and path.suffix.lower() == ".json"):
         return read_json(path, default_jaw)
     if fmt == "json":
         return read_json(path, default_jaw)
-    return read_folder(path, fmt, jobs)
+    try:
+        return read_folder(path, fmt, jobs)
+    except UsageError:
+        from .maps import find_npz
+
+        if fmt is None and path.is_dir() and find_npz(path):  # a folder of maps, undetected
+            return read_maps(path, num_peaks)
+        raise
 
 
 # -- matching to the ground truth --------------------------------------------------------------

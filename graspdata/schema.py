@@ -124,6 +124,16 @@ class GraspSet:
     def __len__(self) -> int:
         return self.corners.shape[0]
 
+    def __repr__(self) -> str:
+        from .display import grasps_repr
+
+        return grasps_repr(self)
+
+    def _repr_html_(self) -> str:
+        from .display import grasps_html
+
+        return grasps_html(self)
+
     def __getitem__(self, index) -> GraspSet:
         """Index, slice, boolean mask or index array → a new GraspSet (always a set)."""
         if isinstance(index, (int, np.integer)):
@@ -171,6 +181,20 @@ class GraspSet:
             **{f: getattr(self, f) for f in _ATTRS},
             data=self.data,
         )
+
+    def to_supervision(self):
+        """These grasps as ``supervision.Detections`` (the ``supervision`` extra; see
+        :mod:`graspdata.interop.supervision`)."""
+        from .interop.supervision import to_supervision
+
+        return to_supervision(self)
+
+    @classmethod
+    def from_supervision(cls, detections) -> GraspSet:
+        """Grasps from ``supervision.Detections`` (see :mod:`graspdata.interop.supervision`)."""
+        from .interop.supervision import from_supervision
+
+        return from_supervision(detections)
 
     def positives(self) -> GraspSet:
         return self[self.label]
