@@ -98,7 +98,7 @@ def test_draw_preds_gt_blue_top_prediction_red(tmp_path):
     out = tmp_path / "drawn"
     r = RUN(main, ["draw", str(data), "--out", str(out), "--preds", str(preds), "-q"])
     assert r.exit_code == 0, r.output
-    img = cv2.imread(str(out / "pcd0000.png"))[..., ::-1]
+    img = cv2.imread(str(out / "pcd0000.png"))[:160, :, ::-1]  # the image, not its legend
     blue, red = _mask(img, BLUE), _mask(img, RED)
     br, bc = np.nonzero(blue)
     # GT edges: rows 70/90 and columns 70/130; the jaw columns are 2 px thick.
@@ -123,13 +123,16 @@ def test_draw_preds_gt_blue_top_prediction_red(tmp_path):
             "-q",
         ],
     )
-    img2 = cv2.imread(str(tmp_path / "d2" / "pcd0000.png"))[..., ::-1]
+    img2 = cv2.imread(str(tmp_path / "d2" / "pcd0000.png"))[:160, :, ::-1]
     assert _mask(img2, RED)[130, 145]  # now the second one is drawn: its jaw at x = 145
 
 
 def test_draw_writes_one_png_per_sample_and_a_contact_sheet(tmp_path, sample_data):
     out = tmp_path / "drawn"
-    r = RUN(main, ["draw", str(sample_data / "cornell"), "--out", str(out), "--limit", "5", "-q"])
+    r = RUN(
+        main,
+        ["draw", str(sample_data / "cornell"), "--out", str(out), "--limit", "5", "--no-legend"],
+    )
     assert r.exit_code == 0, r.output
     pngs = sorted(p.name for p in out.glob("pcd*.png"))
     assert pngs == [f"pcd{i:04d}.png" for i in range(5)]

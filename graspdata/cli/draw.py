@@ -6,8 +6,11 @@ from pathlib import Path
 
 import click
 
+from .. import scoring
 from ..converters.base import ReadOptions
+from ..iou import IOU_MODES
 from .common import echo_json, echo_progress, handle_errors, json_option
+from ..viz import PALETTES
 from .qa import data_options
 
 
@@ -37,11 +40,76 @@ from .qa import data_options
     help="With --preds: h = RATIO·w for predictions without h (GG-CNN uses 0.5).",
 )
 @click.option(
-    "--top",
+    "--top-k",
+    "top_k",
     type=click.IntRange(1),
     default=1,
     show_default=True,
-    help="With --preds: how many of the best-scoring predictions to draw.",
+    help="With --preds: how many of the best-scoring predictions to draw (and to judge, as "
+    "score --top-k does).",
+)
+@click.option("--top", "top_alias", type=click.IntRange(1), hidden=True)  # the old name
+@click.option(
+    "--iou",
+    "iou_threshold",
+    type=click.FloatRange(0, 1, max_open=True),
+    default=scoring.IOU_THRESHOLD,
+    show_default=True,
+    help="With --preds: a prediction is correct (drawn in the 'correct' colour) when its IoU "
+    "with a positive ground truth is above this, as for score.",
+)
+@click.option(
+    "--angle",
+    "angle_deg",
+    type=click.FloatRange(0, 90),
+    default=30.0,
+    show_default=True,
+    help="... and its angle is within this many degrees of it (mod 180°), as for score.",
+)
+@click.option(
+    "--iou-mode",
+    type=click.Choice(IOU_MODES),
+    default="exact",
+    show_default=True,
+    help="With --preds: how IoU is computed, as for score.",
+)
+@click.option(
+    "--failures-only",
+    is_flag=True,
+    help="With --preds: draw only the samples score counts as wrong, worst first (--limit N: "
+    "the N worst).",
+)
+@click.option(
+    "--max-grasps",
+    type=click.IntRange(1),
+    default=None,
+    help="At most N grasps of each kind a picture, spread over the image (crowded scenes).",
+)
+@click.option(
+    "--palette",
+    type=click.Choice(list(PALETTES)),
+    default="default",
+    show_default=True,
+    help="colourblind: Okabe-Ito colours (vermillion / sky-blue grasps; ground truth yellow, "
+    "correct blue, wrong vermillion).",
+)
+@click.option(
+    "--depth/--no-depth",
+    default=True,
+    show_default=True,
+    help="A depth panel (colour-mapped, holes white) beside the RGB where the sample has depth.",
+)
+@click.option(
+    "--width",
+    type=click.IntRange(16),
+    default=None,
+    help="Draw each picture this many px wide (depth panel included; default: the image's).",
+)
+@click.option(
+    "--legend/--no-legend",
+    default=True,
+    show_default=True,
+    help="A caption and legend band below each picture and the contact sheet.",
 )
 @click.option("--no-negatives", is_flag=True, help="Leave negative grasps out.")
 @click.option(
@@ -73,7 +141,17 @@ def draw(
     limit: int | None,
     preds: Path | None,
     default_jaw: float | None,
-    top: int,
+    top_k: int,
+    top_alias: int | None,
+    iou_threshold: float,
+    angle_deg: float,
+    iou_mode: str,
+    failures_only: bool,
+    max_grasps: int | None,
+    palette: str,
+    depth: bool,
+    width: int | None,
+    legend: bool,
     no_negatives: bool,
     sheet: bool,
     sheet_cols: int,
@@ -83,8 +161,9 @@ def draw(
     as_json: bool,
 ) -> None:
     """Draw each sample's grasps into OUT/<id>.png: jaw edges red, opening edges green, centre
-    yellow (negatives: magenta jaws, grey opening). With --preds: ground truth blue, the top
-    predictions red, as in G-RCenterNet's Figure 9."""
+    yellow (negatives: magenta jaws, grey opening), each line on a dark outline. With --preds:
+    ground truth blue, each of the --top-k predictions green when score's rule counts it
+    correct and red when not, its score and IoU in the caption."""
     from ..jobs.draw import DrawOptions
     from ..jobs.draw import draw as run
 
@@ -96,8 +175,17 @@ def draw(
         limit=limit,
         preds=preds,
         default_jaw=default_jaw,
-        top=top,
+        top_k=top_alias or top_k,
+        iou_threshold=iou_threshold,
+        angle_deg=angle_deg,
+        iou_mode=iou_mode,
+        failures_only=failures_only,
         negatives=not no_negatives,
+        max_grasps=max_grasps,
+        palette=palette,
+        depth=depth,
+        width=width,
+        legend=legend,
         sheet=sheet,
         sheet_cols=sheet_cols,
         sheet_max=sheet_max,
@@ -111,5 +199,7 @@ def draw(
             f"drew {len(rep.drawn)} sample(s) into {out}"
             + (" (+ contact_sheet.png)" if sheet else "")
         )
+        if rep.correct is not None:
+            click.echo(f"by score's rule: {rep.correct} correct, {rep.wrong} wrong")
         for n in rep.notes:
             click.echo(f"note: {n}", err=True)
