@@ -107,6 +107,13 @@ def _crop(value: str | None) -> tuple[int, int] | None:
     type=click.FloatRange(0, 1),
     help="Default pipeline: probability of a horizontal flip [default: 0, as in the paper].",
 )
+@click.option(
+    "--preview",
+    type=click.IntRange(min=1),
+    metavar="N",
+    help="Write no dataset: DST is one PNG, the first N samples before and after (copy 0, as "
+    "this command writes it) with their grasps drawn.",
+)
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty DST.")
 @click.option(
     "--progress/--no-progress",
@@ -125,6 +132,7 @@ def augment(
     src_fmt: str | None,
     dst_fmt: str | None,
     pipeline_file: Path | None,
+    preview: int | None,
     overwrite: bool,
     progress: bool | None,
     jobs: int,
@@ -155,6 +163,9 @@ def augment(
         if "crop" in given:
             given["crop"] = _crop(given["crop"])
         pipeline = DefaultPipeline(**given)
+    if preview is not None:
+        _preview(src, dst, pipeline, preview, seed, src_fmt, read_opts, overwrite, as_json)
+        return
     opts = AugmentOptions(
         src=src,
         dst=dst,
@@ -187,6 +198,21 @@ def augment(
         click.echo(f"{rep.write_skipped} grasps the {rep.to_format} format cannot store")
     for note in rep.notes:
         click.echo(f"note: {note}")
+
+
+def _preview(src, dst, pipeline, n, seed, src_fmt, read_opts, overwrite, as_json) -> None:
+    from ..jobs.augment_preview import PreviewOptions, preview
+
+    rep = preview(
+        PreviewOptions(src, dst, pipeline, n, seed, src_fmt, read_opts, overwrite=overwrite)
+    )
+    if as_json:
+        echo_json(rep.to_dict())
+        return
+    click.echo(
+        f"wrote {dst}: {len(rep.samples)} samples before and after, {rep.grasps_before} → "
+        f"{rep.grasps_after} grasps ({rep.dropped} dropped: centre left the image)"
+    )
 
 
 class _Bar:
