@@ -9,8 +9,8 @@ import click
 from .. import scoring
 from ..converters.base import ReadOptions
 from ..iou import IOU_MODES
-from .common import echo_json, echo_progress, handle_errors, json_option
 from ..viz import PALETTES
+from .common import echo_json, echo_progress, handle_errors, json_option
 from .qa import data_options
 
 

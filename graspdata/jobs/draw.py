@@ -129,14 +129,20 @@ def draw(opts: DrawOptions, progress: Progress = None) -> DrawReport:
     legend: list = []
     unmatched = 0
     pal = PALETTES[opts.palette]
-    kw = dict(
-        top=opts.top_k,
-        negatives=opts.negatives,
-        palette=opts.palette,
-        max_grasps=opts.max_grasps,
-        depth=opts.depth,
-        rule=rule,
-    )
+
+    def picture(s, p, width):
+        return render(
+            s,
+            p,
+            top=opts.top_k,
+            negatives=opts.negatives,
+            palette=opts.palette,
+            max_grasps=opts.max_grasps,
+            depth=opts.depth,
+            rule=rule,
+            width=width,
+        )
+
     with staged_dir(opts.out, opts.overwrite) as stage:
         for i, s in enumerate(samples):
             p = None
@@ -145,7 +151,7 @@ def draw(opts: DrawOptions, progress: Progress = None) -> DrawReport:
                 if p is None:
                     unmatched += 1
                     p = GraspSet.empty()
-            pic = render(s, p, width=opts.width, **kw)
+            pic = picture(s, p, opts.width)
             if pic.why:
                 rep.notes.append(f"{s.id}: {pic.why} (drawn on a blank canvas)")
             rep.notes.extend(pic.notes)
@@ -154,7 +160,7 @@ def draw(opts: DrawOptions, progress: Progress = None) -> DrawReport:
             write_image(safe_join(stage, rel), img)
             rep.drawn.append(rel)
             if opts.sheet and len(thumbs) < opts.sheet_max:
-                tile = render(s, p, width=320, **kw)  # drawn at tile size: lines stay crisp
+                tile = picture(s, p, 320)  # drawn at tile size: lines stay crisp
                 thumbs.append(tile.image)
                 captions.append(tile.title)
                 if tile.correct is not None:
