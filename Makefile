@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BASE := $(VENV)/.installed-base
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test lint bench docs-images clean
 
 setup: $(STAMP)
 
@@ -36,6 +36,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+
+# The pictures of README.md and docs/ (docs/img/), from sample_data/ and ../shared/corpus.
+docs-images: $(BASE)
+	$(PY) docs/make_images.py
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache
