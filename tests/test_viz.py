@@ -261,3 +261,13 @@ def test_augment_preview_is_one_png_of_copy_zero(tmp_path, sample_data):
     assert r.exit_code == 2 and "--overwrite" in r.output
     r = run("augment", src, tmp_path / "x.jpg", "--preview", "1")
     assert r.exit_code == 2 and "x.jpg" in r.output and "Traceback" not in r.output
+
+
+def test_draw_notes_the_records_the_reader_skipped(tmp_path, corpus):
+    # pcd0165cpos.txt has a NaN corner in its rectangle 3 (the corpus README): one skip
+    data = tmp_path / "d"
+    data.mkdir()
+    for f in ("pcd0165cpos.txt", "pcd0165cneg.txt", "pcd0165r.png"):
+        (data / f).write_bytes((corpus / "cornell-release" / "01" / f).read_bytes())
+    rep = draw(DrawOptions(data, tmp_path / "o", sheet=False))
+    assert any("1 record(s)" in n and "pcd0165cpos.txt" in n for n in rep.notes), rep.notes

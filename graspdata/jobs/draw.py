@@ -99,6 +99,11 @@ def draw(opts: DrawOptions, progress: Progress = None) -> DrawReport:
     ds = converters.read(opts.data, opts.src_fmt, opts.read)
     samples = ds.samples
     rep = DrawReport(opts.out, opts.sheet)
+    if ds.skips:
+        rep.notes.append(
+            f"{len(ds.skips)} record(s) ({ds.n_skipped} grasps) skipped while reading "
+            f"{opts.data}, first: {ds.skips[0]}"
+        )
     rule = Rule(opts.iou_threshold, math.radians(opts.angle_deg), opts.iou_mode)
     pred_map: dict[str, GraspSet] | None = None
     if opts.preds is not None:
