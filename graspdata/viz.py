@@ -397,8 +397,8 @@ def render(
         layers += [(spread(pos, max_grasps), pal.truth)]
         layers += [(best[~correct], pal.wrong), (best[correct], pal.correct)]
         for r in range(len(best)):
-            s = best.score[r]
-            line = f"#{r + 1} score {s:.2f}" if np.isfinite(s) else f"#{r + 1} no score"
+            sc = best.score[r]
+            line = f"#{r + 1} score {sc:.2f}" if np.isfinite(sc) else f"#{r + 1} no score"
             line += f"  IoU {iou[r]:.2f}" if np.isfinite(iou[r]) else "  no ground truth"
             if not correct[r] and np.isfinite(err[r]):
                 line += f"  angle off {np.degrees(err[r]):.0f} deg"
