@@ -32,6 +32,8 @@ FORMATS: dict[str, str] = {
     "rolabelimg": "graspdata.converters.rolabelimg",
     "jacquard": "graspdata.converters.jacquard",
     "csv": "graspdata.converters.csv",
+    "cvat": "graspdata.converters.cvat",
+    "graspnet": "graspdata.converters.graspnet",
 }
 
 __all__ = [
