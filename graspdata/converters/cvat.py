@@ -124,12 +124,14 @@ def _polygon(el: etree._Element) -> np.ndarray:
     pairs = [p for p in text.strip().split(";") if p.strip()]
     if len(pairs) != 4:
         raise _Bad(f"<polygon> has {len(pairs)} points; a grasp needs 4")
+    shown = repr(text.strip()[:60])
+    values = [p.split(",") for p in pairs]
+    if any(len(v) != 2 for v in values):
+        raise _Bad(f"<polygon> points {shown} are not x,y pairs")
     try:
-        pts = np.array([[float(v) for v in p.split(",")] for p in pairs], dtype=np.float64)
+        pts = np.array([[float(v) for v in xy] for xy in values], dtype=np.float64)
     except ValueError:
-        raise _Bad(f"<polygon> points {text.strip()[:60]!r} are not x,y numbers") from None
-    if pts.shape != (4, 2):
-        raise _Bad(f"<polygon> points {text.strip()[:60]!r} are not x,y pairs")
+        raise _Bad(f"<polygon> points {shown} are not x,y numbers") from None
     if not finite_values(pts).all():
         raise _Bad(f"<polygon> points: a value is not finite or {TOO_LARGE}")
     _, _, w, h, _ = params_from_corners(pts[None])
