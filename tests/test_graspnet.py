@@ -6,7 +6,6 @@ LabelImg2."""
 
 from __future__ import annotations
 
-import pickle
 from pathlib import Path
 
 import numpy as np
