@@ -107,14 +107,14 @@ def _number(el: etree._Element, key: str, default: str | None = None) -> float:
     return v
 
 
-def _box(el: etree._Element) -> np.ndarray:
-    """(4, 2) corners of a rotated box: tl, tr, br, bl turned clockwise by ``rotation``
-    degrees about the centre (which is the schema's formula with θ = rotation)."""
+def _box(el: etree._Element) -> tuple[float, ...]:
+    """(cx, cy, w, h, θ in radians) of a rotated box: its corners tl, tr, br, bl turned
+    clockwise by ``rotation`` degrees about the centre are the schema's formula's."""
     x0, y0, x1, y1 = (_number(el, k) for k in _BOX_KEYS)
     rot = _number(el, "rotation", "0")
     if not (x1 > x0 and y1 > y0):
         raise _Bad(f"<box> {x0:g},{y0:g} to {x1:g},{y1:g} has no positive size")
-    return corners_from_params((x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, np.radians(rot))[0]
+    return (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0, np.radians(rot)
 
 
 def _polygon(el: etree._Element) -> np.ndarray:
@@ -202,13 +202,15 @@ def _sample(
     opts: ReadOptions,
     skips: list[Skip],
 ) -> Sample:
-    corners, names, occluded, z_order, polygon = [], [], [], [], []
+    boxes: list[tuple[float, ...]] = []
+    quads: list[np.ndarray] = []
+    names, occluded, z_order, polygon = [], [], [], []
     for shape in el:
         try:
             if shape.tag == "box":
-                corners.append(_box(shape))
+                boxes.append(_box(shape))
             elif shape.tag == "polygon":
-                corners.append(_polygon(shape))
+                quads.append(_polygon(shape))
             else:
                 raise _Bad(f"<{shape.tag}> is not a grasp (a <box> or 4-point <polygon>)")
         except _Bad as e:
@@ -218,13 +220,16 @@ def _sample(
         occluded.append(shape.get("occluded") == "1")
         z_order.append(_int_attr(shape, "z_order"))
         polygon.append(shape.tag == "polygon")
-    c = np.array(corners, dtype=np.float64).reshape(-1, 4, 2)
+    is_poly = np.array(polygon, dtype=bool)
+    c = np.zeros((len(polygon), 4, 2))
+    c[~is_poly] = corners_from_params(*np.array(boxes, dtype=np.float64).reshape(-1, 5).T)
+    c[is_poly] = np.array(quads, dtype=np.float64).reshape(-1, 4, 2)
     if opts.opening_edge == "h":
         c = np.roll(c, -1, axis=1)  # the opening is the second edge: start the corners there
     data = {
         "occluded": np.array(occluded, dtype=bool),
         "z_order": np.array(z_order, dtype=np.int64),
-        "polygon": np.array(polygon, dtype=bool),
+        "polygon": is_poly,
     }
     grasps = GraspSet.from_corners(c, name=np.array(names, dtype=object), data=data)
     name = el.get("name", "")
@@ -334,8 +339,8 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         pts = plain_decimals(c.reshape(-1, 8), DECIMALS, point=True).tolist()
         occluded, z_order = _column(g, "occluded", bool), _column(g, "z_order", np.int64)
         for k in range(len(g)):
-            label = _text(str(g.name[k]) if isinstance(g.name[k], str) and g.name[k] else "", bad)
-            label = label or DEFAULT_LABEL
+            name_k = g.name[k]  # None or NaN (an empty CSV cell) is no name
+            label = _text(name_k, bad) if isinstance(name_k, str) and name_k else DEFAULT_LABEL
             labels.setdefault(label)
             attrs = {"label": label, "source": "manual", "occluded": str(int(occluded[k]))}
             if box[k]:
