@@ -364,3 +364,13 @@ def test_every_command_reads_it(tmp_path):
         assert code == 0, (args, out)
     assert list((tmp_path / "draw").glob("*.png"))
     assert C.read(tmp_path / "aug").n_grasps >= 1
+
+
+def test_unreadable_image_size_is_a_counted_note_and_the_header_is_used(tmp_path):
+    text = _xml('  <image id="0" name="a.png" width="wide" height="48">\n  </image>\n')
+    _write(tmp_path, text)
+    write_png(tmp_path / "a.png", 30, 20)
+    ds = C.read(tmp_path)
+    assert ds.samples[0].size == (30, 20)  # from the PNG header
+    (skip,) = ds.skips
+    assert "width/height 'wide'/'48': size unknown" in skip.reason and skip.count == 0
