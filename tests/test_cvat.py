@@ -6,6 +6,7 @@ detection, writing, and round trips with Cornell and LabelImg2."""
 from __future__ import annotations
 
 import math
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -374,3 +375,17 @@ def test_unreadable_image_size_is_a_counted_note_and_the_header_is_used(tmp_path
     assert ds.samples[0].size == (30, 20)  # from the PNG header
     (skip,) = ds.skips
     assert "width/height 'wide'/'48': size unknown" in skip.reason and skip.count == 0
+
+
+def test_real_cornell_quads_survive_cvat_exactly(corpus, tmp_path):
+    ds = C.read(corpus / "cornell-release", "cornell")
+    pos = Dataset([Sample(s.id, s.grasps.positives(), size=s.size) for s in ds.samples])
+    C.write(pos, tmp_path / "cvat", "cvat", C.WriteOptions(images="none"))
+    back = {s.id: s for s in C.read(tmp_path / "cvat")}
+    assert sorted(back) == sorted(s.id for s in pos.samples)
+    shapes = Counter(
+        e.tag for e in etree.parse(str(tmp_path / "cvat" / cvat.FILENAME)).iter("box", "polygon")
+    )
+    assert shapes["polygon"] > 0  # hand-clicked quads are polygons
+    for s in pos.samples:
+        np.testing.assert_allclose(back[s.id].grasps.corners, s.grasps.corners, atol=1e-9)

@@ -278,3 +278,13 @@ def test_every_command_reads_it(tmp_path):
         assert code == 0, (args, out)
     assert list((tmp_path / "draw").rglob("*.png"))
     assert C.read(tmp_path / "aug").n_grasps >= 1
+
+
+def test_real_labelimg2_files_through_graspnet(corpus, tmp_path):
+    ds = C.read(corpus / "labelimg2", "labelimg2")
+    C.write(ds, tmp_path / "gn", "graspnet", C.WriteOptions(images="none"))
+    back = {s.id.rsplit("/", 1)[-1]: s for s in C.read(tmp_path / "gn")}
+    for s in ds.samples:
+        b = back[s.id.rsplit("/", 1)[-1]].grasps
+        # the facing (LabelImg2 angles up to 2π) is kept: same corners in the same order
+        np.testing.assert_allclose(b.corners, s.grasps.corners, atol=1e-6)
