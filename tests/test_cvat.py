@@ -188,7 +188,7 @@ def test_missing_image_is_kept_without_image_and_counted_when_converting(tmp_pat
     )
     assert code == 1 and not (tmp_path / "out2").exists()
     code, out = run_cli("validate", tmp_path / "src")
-    assert "image" in out
+    assert "[missing-image] no image file found" in out
 
 
 def test_strict_fails_on_a_bad_shape(tmp_path):

@@ -175,6 +175,8 @@ def test_missing_images_leave_the_sample_without_them(tmp_path):
     assert s.image is None and s.depth is None and s.mask is None
     code, out = run_cli("convert", tmp_path / "src", tmp_path / "o", "--to", "cornell", "--strict")
     assert code == 1 and "no image file found" in out
+    code, out = run_cli("validate", tmp_path / "src")
+    assert "[missing-image] no image file found" in out
 
 
 def test_sniff_and_find(tmp_path):
