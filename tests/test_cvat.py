@@ -389,3 +389,21 @@ def test_real_cornell_quads_survive_cvat_exactly(corpus, tmp_path):
     assert shapes["polygon"] > 0  # hand-clicked quads are polygons
     for s in pos.samples:
         np.testing.assert_allclose(back[s.id].grasps.corners, s.grasps.corners, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("name", "sid"),
+    [
+        ("sub/b.jpg", "sub/b"),
+        ("../../up/c.png", "c"),
+        ("/abs/d.png", "d"),
+        ("C:\\pics\\e.png", "e"),
+        ("f", "f"),
+    ],
+)
+def test_sample_ids_never_leave_the_output_folder(tmp_path, name, sid):
+    _write(tmp_path / "src", _xml(_image(name, BOX)))
+    ds = C.read(tmp_path / "src")
+    assert [s.id for s in ds.samples] == [sid]
+    C.write(ds, tmp_path / "out", "cornell", C.WriteOptions(images="none"))
+    assert C.read(tmp_path / "out").n_grasps == 1

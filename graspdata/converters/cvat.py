@@ -158,6 +158,11 @@ def _size(el: etree._Element, path: Path, skips: list[Skip]) -> tuple[int, int] 
 
 
 def _sample_id(name: str) -> str:
+    """The name without its image extension; only its file name where it is absolute or
+    climbs out with ``..`` (an id names output paths)."""
+    parts = name.replace("\\", "/").split("/")
+    if name.startswith(("/", "\\")) or ".." in parts or ":" in parts[0]:
+        name = parts[-1]
     stem, ext = os.path.splitext(name)
     return stem if ext.lower() in IMAGE_EXTS else name
 
