@@ -407,3 +407,15 @@ def test_sample_ids_never_leave_the_output_folder(tmp_path, name, sid):
     assert [s.id for s in ds.samples] == [sid]
     C.write(ds, tmp_path / "out", "cornell", C.WriteOptions(images="none"))
     assert C.read(tmp_path / "out").n_grasps == 1
+
+
+def test_opening_along_h_written_and_read_back(tmp_path):
+    g = GraspSet.from_params([40, 20], [30, 25], [12, 9], [4, 3], [0.4, 3.5])
+    C.write(
+        Dataset([Sample("a", g)]), tmp_path, "cvat", C.WriteOptions(images="none", opening_edge="h")
+    )
+    box = etree.parse(str(tmp_path / cvat.FILENAME)).find("image/box")
+    # the opening (w = 12) lies along the box's height
+    assert float(box.get("ybr")) - float(box.get("ytl")) == pytest.approx(12)
+    back = C.read(tmp_path, opts=C.ReadOptions(opening_edge="h")).samples[0].grasps
+    np.testing.assert_allclose(back.corners, g.corners, atol=1e-9)
