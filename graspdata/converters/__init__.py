@@ -32,6 +32,8 @@ FORMATS: dict[str, str] = {
     "rolabelimg": "graspdata.converters.rolabelimg",
     "jacquard": "graspdata.converters.jacquard",
     "csv": "graspdata.converters.csv",
+    "yolo-obb": "graspdata.converters.yolo_obb",
+    "dota": "graspdata.converters.dota",
 }
 
 __all__ = [

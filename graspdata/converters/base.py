@@ -28,7 +28,9 @@ class ReadOptions:
     out (counted). ``cornell_edge``: "first" (p0→p1 = opening, the detectors' reading) or
     "literal" (the Cornell readme's: p0→p1 is a jaw plate). ``images_dir``: one more folder
     to find images (and depth, mask) in. ``allow_outside_images``: read image files that lie
-    outside the dataset folder (see :mod:`graspdata.converters.images`)."""
+    outside the dataset folder (see :mod:`graspdata.converters.images`). ``image_sizes``:
+    (width, height) by sample id or image stem, for formats whose coordinates are fractions
+    of the image size when no image file is at hand (a YOLO-OBB prediction folder)."""
 
     angle_unit: str = "rad"
     opening_edge: str = "w"
@@ -36,6 +38,7 @@ class ReadOptions:
     cornell_edge: str = "first"
     images_dir: Path | None = None
     allow_outside_images: bool = False
+    image_sizes: dict[str, tuple[int, int]] | None = field(default=None, hash=False)
 
 
 @dataclass(frozen=True)
@@ -43,13 +46,22 @@ class WriteOptions:
     """``images``: "copy", "link" (symlink) or "none". ``cornell_style``: "plain" (LF) or
     "original" (CRLF, trailing space on lines 1–3 of each group). ``naming``: "keep" or
     "cornell" (pcd0000… in ROOT/01/, with mapping.csv). ``angle_unit`` / ``opening_edge`` as for
-    reading, applied when writing XML."""
+    reading, applied when writing XML. For the formats with classes and splits (YOLO-OBB):
+    ``classes`` the class names in id order (None: the grasp names, sorted);
+    ``negative_class`` a class to write negative grasps as (None: left out, counted);
+    ``split_fraction`` the share of samples put in the validation split, drawn with
+    ``split_seed``; ``split_csv`` a CSV of ``sample,split`` (wins over the fraction)."""
 
     images: str = "copy"
     cornell_style: str = "plain"
     naming: str = "keep"
     angle_unit: str = "rad"
     opening_edge: str = "w"
+    classes: tuple[str, ...] | None = None
+    negative_class: str | None = None
+    split_fraction: float | None = None
+    split_seed: int = 0
+    split_csv: Path | None = None
 
 
 @dataclass

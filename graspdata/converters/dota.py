@@ -1,0 +1,175 @@
+"""DOTA v1.0 / v1.5: ``labelTxt/<stem>.txt`` beside ``images/<stem>.png``, one object a line
+``x1 y1 x2 y2 x3 y3 x4 y4 category difficult`` in pixels, after the optional header lines
+``imagesource:<source>`` and ``gsd:<metres a pixel>``.
+
+Corners are kept in file order: p0→p1 is the opening. ``difficult`` (``0`` / ``1``; ``0``
+where a line has only 9 values, as DOTA_devkit reads it) is the ``difficult`` data column; the
+category is the grasp name. The header is kept in the sample's meta and written back.
+
+The writer writes ``labelTxt/<id>.txt`` and the images in ``images/``; negatives are left out
+(counted) unless the writing option ``negative_class`` names a category for them; whitespace
+in a name becomes ``-`` (a note); grasps without a name are ``grasp``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..dataset import Dataset, Sample
+from ..errors import Skip
+from ..outputs import atomic_write_text, safe_join
+from ..schema import GraspSet
+from .base import ReadOptions, WriteOptions, WriteReport, head_lines, source_of, walk_files
+from .imageinfo import image_size
+from .images import LEFT_OUT, image_names, locate, place_file
+from .quad_text import first_non_number, format_rows, numbered_lines, numbers, quad_problems
+
+NAME = "dota"
+# What the files hold (see .protocol.Format).
+HOLDS_NEGATIVES = False  # unless the writing option negative_class names a category
+HOLDS_NAMES = True  # the category
+HOLDS_SCORES = False
+HOLDS_QUADS = True
+HOLDS_DEPTH = False
+HOLDS_MASKS = False
+HOLDS_EMPTY = True  # a file with no object lines
+ANGLE_UNIT = None  # corners only
+DATA = ("difficult",)  # (N,) bool
+LABELS, IMAGES = "labelTxt", "images"
+UNNAMED = "grasp"
+PLACES = 10  # decimals of a written pixel value
+HEADER = re.compile(r"(imagesource|gsd):(.*)")
+COUNTS = "expected 9 or 10 (x1 y1 x2 y2 x3 y3 x4 y4 category difficult)"
+
+
+# -- detection ----------------------------------------------------------------------------------
+def _in_label_folder(path: Path) -> bool:
+    return any(p.startswith(LABELS) for p in Path(os.path.abspath(path)).parts[:-1])
+
+
+def find(root: Path) -> list[Path]:
+    """Every ``*.txt`` in a ``labelTxt*`` folder (``labelTxt``, ``labelTxt-v1.5``, ...) at or
+    under ``root``, and any other ``*.txt`` that :func:`sniff` takes; a named file whatever
+    its folder."""
+    root = Path(root)
+    files = walk_files(root, "*.txt")
+    if root.is_file():
+        return files
+    return [f for f in files if _in_label_folder(f) or sniff(f)]
+
+
+def _is_object(text: str) -> bool:
+    toks = text.split()
+    return (
+        len(toks) in (9, 10)
+        and numbers(toks[:8]) is not None
+        and numbers(toks[8:9]) is None
+        and (len(toks) == 9 or toks[9] in ("0", "1"))
+    )
+
+
+def sniff(path: Path) -> bool:
+    """The first non-blank lines (up to 8) are header lines or objects: 8 numbers, a category
+    that is not a number, and an optional difficult flag; at least one object."""
+    lines = head_lines(path) or []
+    objects = [ln for ln in lines if not HEADER.fullmatch(ln)]
+    return bool(objects) and all(map(_is_object, objects))
+
+
+# -- reading ------------------------------------------------------------------------------------
+def read_file(
+    path: Path, root: Path | None = None, opts: ReadOptions | None = None
+) -> tuple[list[Sample], list[Skip]]:
+    """One sample per label file, its id the file's stem; a Skip per bad line."""
+    path = Path(path)
+    root = path.parent if root is None else Path(root)
+    opts = opts or ReadOptions()
+    header: dict[str, str] = {}
+    rows: list[tuple[int, list[float], str, bool]] = []
+    skips: list[Skip] = []
+    for n, body in numbered_lines(path):
+        if m := HEADER.fullmatch(body):
+            header[m.group(1)] = m.group(2).strip()
+            continue
+        toks = body.split()
+        why = None
+        if len(toks) not in (9, 10):
+            why = f"{len(toks)} values, {COUNTS}"
+        elif (vals := numbers(toks[:8])) is None:
+            why = f"non-numeric coordinate {first_non_number(toks[:8])}"
+        elif len(toks) == 10 and toks[9] not in ("0", "1"):
+            why = f"difficult must be 0 or 1, not {toks[9][:20]!r}"
+        if why is not None:
+            skips.append(Skip(str(path), why, n))
+            continue
+        rows.append((n, vals, toks[8], len(toks) == 10 and toks[9] == "1"))
+    corners = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 4, 2)
+    why_bad = quad_problems(corners)
+    bad = why_bad != ""
+    skips += [Skip(str(path), str(why_bad[i]), rows[i][0]) for i in np.flatnonzero(bad)]
+    keep = ~bad
+    grasps = GraspSet.from_corners(
+        corners[keep],
+        name=np.array([r[2] for r in rows], dtype=object)[keep],
+        data={"difficult": np.array([r[3] for r in rows], dtype=bool)[keep]},
+    )
+    image, img_skip = locate(path, root, opts, image_names(path.stem))
+    meta: dict = {"dota_header": header} if header else {}
+    if img_skip is not None:
+        skips.append(img_skip)
+        meta[LEFT_OUT] = True
+    sample = Sample(
+        path.stem, grasps, image=image, annotation=path, size=image_size(image), meta=meta
+    )
+    return [sample], sorted(skips, key=lambda s: s.line or 0)
+
+
+# -- writing ------------------------------------------------------------------------------------
+def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteReport:
+    """``labelTxt/<id>.txt`` per sample (LF), its image in ``images/``."""
+    opts = opts or WriteOptions()
+    out = Path(out)
+    rep = WriteReport()
+    spaced = 0
+    for s in ds.samples:
+        g, src = s.grasps, str(s.annotation or s.id)
+        names = np.where(g.name == "", UNNAMED, g.name).astype(object)
+        keep = g.label.copy()
+        if opts.negative_class is not None:
+            names[~keep] = opts.negative_class
+            keep[:] = True
+        elif (~keep).any():
+            why = "negative grasps: not stored (the writing option negative_class names a class)"
+            rep.skips.append(Skip(source_of(s, False), why, count=int((~keep).sum())))
+        finite = np.isfinite(g.corners).all(axis=(1, 2))
+        if (keep & ~finite).any():
+            rep.skips.append(Skip(src, "non-finite corners", count=int((keep & ~finite).sum())))
+        keep &= finite
+        cats = [re.sub(r"\s+", "-", str(n).strip()) or UNNAMED for n in names[keep]]
+        spaced += sum(c != str(n) for c, n in zip(cats, names[keep], strict=True))
+        diff = g.data.get("difficult")
+        flags = np.zeros(len(g), bool) if diff is None else np.asarray(diff).astype(bool)
+        head = "".join(f"{k}:{v}\n" for k, v in s.meta.get("dota_header", {}).items())
+        body = "".join(
+            f"{r} {c} {int(d)}\n"
+            for r, c, d in zip(
+                format_rows(g.corners[keep].reshape(-1, 8), PLACES), cats, flags[keep], strict=True
+            )
+        )
+        atomic_write_text(safe_join(out, f"{LABELS}/{s.id}.txt"), head + body)
+        rep.files += 1
+        rep.grasps += len(cats)
+        if s.image is not None and opts.images != "none":
+            dst = safe_join(out, f"{IMAGES}/{s.id}{Path(s.image).suffix}")
+            rep.images += int(place_file(Path(s.image), dst, opts.images))
+    if spaced:
+        rep.notes.append(f"{spaced} grasp name(s) with whitespace written with '-' in its place")
+    if any(np.isfinite(s.grasps.score).any() for s in ds.samples):
+        rep.notes.append("grasp scores are not stored in DOTA label files")
+    if any(s.depth is not None or s.mask is not None for s in ds.samples):
+        rep.notes.append("depth and mask images are not part of the DOTA layout")
+    return rep

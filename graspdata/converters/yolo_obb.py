@@ -1,0 +1,362 @@
+"""YOLO-OBB (ultralytics): ``labels/<split>/<stem>.txt`` beside ``images/<split>/<stem>.*``, one
+object a line ``class x1 y1 x2 y2 x3 y3 x4 y4`` with the corners as fractions of the image
+width and height, and a ``data.yaml`` whose ``names`` map class ids to names.
+
+A tenth value on a line is a score (``yolo predict ... save_txt save_conf``). Corners are kept
+in file order: p0→p1 is the opening. Reading needs each image's size (its header): a label file
+whose image is not found takes the size from the reading option ``image_sizes`` (by sample id
+or image stem), else its objects are left out, counted. Without a YAML (a prediction folder)
+the class id is the grasp name.
+
+The writer writes ``labels/<split>/<id>.txt``, the images beside in ``images/<split>/`` and
+``data.yaml`` (``train``, ``val``, ``names``; no ``path``, so ultralytics takes the YAML's
+folder as the root); negatives are left out unless ``negative_class`` names a class for them;
+corners outside the image are left out (ultralytics rejects a whole file for one).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..dataset import Dataset, Sample
+from ..errors import DataError, Skip
+from ..imageio import read_image
+from ..outputs import atomic_write_text, safe_join
+from ..schema import GraspSet
+from . import split_assign
+from .base import ReadOptions, WriteOptions, WriteReport, head_lines, source_of, walk_files
+from .imageinfo import image_size
+from .images import LEFT_OUT, image_names, pick, place_file, search
+from .numbers import plain_decimals
+from .quad_text import (
+    first_non_number,
+    format_rows,
+    numbered_lines,
+    numbers,
+    quad_problems,
+)
+
+NAME = "yolo-obb"
+# What the files hold (see .protocol.Format).
+HOLDS_NEGATIVES = False  # unless the writing option negative_class names a class for them
+HOLDS_NAMES = True  # the class names
+HOLDS_SCORES = True  # a tenth value
+HOLDS_QUADS = True
+HOLDS_DEPTH = False
+HOLDS_MASKS = False
+HOLDS_EMPTY = True  # an empty label file (a background image)
+ANGLE_UNIT = None  # corners only
+DATA: tuple[str, ...] = ()
+LABELS, IMAGES, YAML = "labels", "images", "data.yaml"
+UNNAMED = "grasp"  # the class of grasps without a name
+PLACES = 12  # decimals of a written fraction: 1e-12 of a 10,000 px image is 1e-8 px
+_CLASS = re.compile(r"\d+")
+COUNTS = "expected 9 (class x1 y1 x2 y2 x3 y3 x4 y4) or 10 (and a score)"
+
+
+# -- detection ----------------------------------------------------------------------------------
+def _labels_part(path: Path) -> int | None:
+    """Index of the last ``labels`` folder in the absolute path's parts, or None."""
+    parts = Path(os.path.abspath(path)).parts[:-1]
+    hits = [i for i, p in enumerate(parts) if p == LABELS]
+    return hits[-1] if hits else None
+
+
+def find(root: Path) -> list[Path]:
+    """Every ``*.txt`` in a ``labels`` folder (or below one) at or under ``root``; a named
+    file whatever its folder."""
+    root = Path(root)
+    files = walk_files(root, "*.txt")
+    if root.is_file():
+        return files
+    return [f for f in files if _labels_part(f) is not None]
+
+
+def _is_line(text: str) -> bool:
+    toks = text.split()
+    return (
+        len(toks) in (9, 10) and bool(_CLASS.fullmatch(toks[0])) and numbers(toks[1:]) is not None
+    )
+
+
+def sniff(path: Path) -> bool:
+    """The first non-blank lines (up to 8) are each a whole class id and 8 or 9 numbers."""
+    lines = head_lines(path)
+    return bool(lines) and all(map(_is_line, lines or []))
+
+
+# -- data.yaml ----------------------------------------------------------------------------------
+def _yaml_of(path: Path, top: Path) -> Path | None:
+    """The dataset YAML nearest the label file: ``data.yaml``, else the one ``*.yaml`` /
+    ``*.yml`` in a folder, looking from the file's folder up to ``top``."""
+    folder = Path(os.path.abspath(path)).parent
+    top = Path(os.path.abspath(top))
+    while True:
+        names = sorted(
+            e.name
+            for e in os.scandir(folder)
+            if e.name.endswith((".yaml", ".yml")) and e.is_file() and not e.name.startswith(".")
+        )
+        if YAML in names:
+            return folder / YAML
+        if len(names) == 1:
+            return folder / names[0]
+        if len(names) > 1:
+            raise DataError(f"several YAML files and no {YAML}: {', '.join(names)}", folder)
+        if folder == top or folder == folder.parent or not folder.is_relative_to(top):
+            return None
+        folder = folder.parent
+
+
+def class_names(yaml_path: Path) -> dict[int, str]:
+    """A dataset YAML's ``names`` (a list, or a mapping of whole ids to names)."""
+    st = os.stat(yaml_path)
+    return _names(str(yaml_path), st.st_mtime_ns, st.st_size)
+
+
+@lru_cache(maxsize=64)
+def _names(path: str, mtime_ns: int, size: int) -> dict[int, str]:
+    import yaml
+
+    from .base import read_text
+
+    try:
+        doc = yaml.safe_load(read_text(Path(path)))
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        line = None if mark is None else mark.line + 1
+        raise DataError(f"malformed YAML: {getattr(e, 'problem', None) or e}", path, line) from None
+    names = doc.get("names") if isinstance(doc, dict) else None
+    if isinstance(names, list):
+        names = dict(enumerate(names))
+    if not isinstance(names, dict) or not names:
+        raise DataError("no `names` (a list or a mapping of class ids to names)", path)
+    if not all(isinstance(k, int) and not isinstance(k, bool) for k in names):
+        raise DataError("`names` keys must be whole class ids (0: cup)", path)
+    return {k: str(v) for k, v in names.items()}
+
+
+# -- reading ------------------------------------------------------------------------------------
+def _dataset_root(path: Path, root: Path) -> Path:
+    """The folder that holds ``labels/`` (and ``images/``) when ``root`` lies in it, else
+    ``root``: images may be read from there."""
+    i = _labels_part(path)
+    if i is None:
+        return root
+    top = Path(*Path(os.path.abspath(path)).parts[:i])
+    return top if Path(os.path.abspath(root)).is_relative_to(top) else root
+
+
+def split_of(path: Path) -> str | None:
+    """The folders between ``labels`` and the file (``train``), or None."""
+    i = _labels_part(path)
+    if i is None:
+        return None
+    parts = Path(os.path.abspath(path)).parts[i + 1 : -1]
+    return "/".join(parts) or None
+
+
+def _image(path: Path, root: Path, opts: ReadOptions) -> tuple[Path | None, Skip | None]:
+    """``images/`` in place of the last ``labels`` of the label's path, then the usual search
+    (see :mod:`.images`)."""
+    names = image_names(path.stem)
+    cands: list[str | Path] = []
+    i = _labels_part(path)
+    if i is not None:
+        parts = list(Path(os.path.abspath(path)).parts[:-1])
+        parts[i] = IMAGES
+        cands = [Path(*parts) / n for n in names]
+    cands += list(search(path, root, opts, names))
+    return pick(cands, path, _dataset_root(path, root), opts)
+
+
+def _size(image: Path | None) -> tuple[int, int] | None:
+    """(width, height) from the header; other formats (TIFF, WebP) are decoded."""
+    if image is None:
+        return None
+    size = image_size(image)
+    if size is None:
+        try:
+            h, w = read_image(image).shape[:2]
+        except DataError:
+            return None
+        size = (int(w), int(h))
+    return size
+
+
+def _parse(path: Path, names: dict[int, str] | None, yaml_path: Path | None):
+    """(line, class id, 8 fractions, score) of every well-formed line, and a Skip for each
+    other line."""
+    rows: list[tuple[int, int, list[float], float]] = []
+    skips: list[Skip] = []
+    for n, body in numbered_lines(path):
+        toks = body.split()
+        why = None
+        if len(toks) not in (9, 10):
+            why = f"{len(toks)} values, {COUNTS}"
+        elif not _CLASS.fullmatch(toks[0]):
+            why = f"class id {toks[0][:20]!r} is not a whole number"
+        elif (vals := numbers(toks[1:])) is None:
+            why = f"non-numeric value {first_non_number(toks[1:])}"
+        elif names is not None and int(toks[0]) not in names:
+            why = f"class id {int(toks[0])} is not in the names of {yaml_path}"
+        elif not all(0.0 <= v <= 1.0 for v in vals[:8]):
+            why = "coordinate outside [0, 1] (values are fractions of the image width and height)"
+        if why is not None:
+            skips.append(Skip(str(path), why, n))
+            continue
+        rows.append((n, int(toks[0]), vals[:8], vals[8] if len(vals) == 9 else np.nan))
+    return rows, skips
+
+
+def read_file(
+    path: Path, root: Path | None = None, opts: ReadOptions | None = None
+) -> tuple[list[Sample], list[Skip]]:
+    """One sample per label file, its id the file's stem (``split`` in its meta); a Skip per
+    bad line, and one for all the file's objects when the image size is unknown."""
+    path = Path(path)
+    root = path.parent if root is None else Path(root)
+    opts = opts or ReadOptions()
+    yaml_path = _yaml_of(path, _dataset_root(path, root))
+    names = None if yaml_path is None else class_names(yaml_path)
+    rows, skips = _parse(path, names, yaml_path)
+    sid = path.stem
+    image, img_skip = _image(path, root, opts)
+    if img_skip is not None:
+        skips.append(img_skip)
+    given = opts.image_sizes or {}
+    size = _size(image) or given.get(sid)
+    if rows and size is None:
+        what = f"size of image {image} unknown" if image else "no image found"
+        skips.append(
+            Skip(
+                str(path),
+                f"{what} to scale the fractions by (the reading option image_sizes gives "
+                f"sizes): its {len(rows)} object(s) left out",
+                None,
+                len(rows),
+            )
+        )
+        return [], skips
+    lines = np.array([r[0] for r in rows], dtype=np.int64)
+    frac = np.array([r[2] for r in rows], dtype=np.float64).reshape(-1, 4, 2)
+    corners = frac * np.asarray(size or (1, 1), dtype=np.float64)
+    why = quad_problems(corners)
+    bad = why != ""
+    skips += [Skip(str(path), str(why[i]), int(lines[i])) for i in np.flatnonzero(bad)]
+    keep = ~bad
+    ids = [r[1] for r, k in zip(rows, keep, strict=True) if k]
+    grasps = GraspSet.from_corners(
+        corners[keep],
+        name=np.array([names[c] if names else str(c) for c in ids], dtype=object),
+        score=np.array([r[3] for r in rows], dtype=np.float64)[keep],
+    )
+    meta: dict = {}
+    if (split := split_of(path)) is not None:
+        meta["split"] = split
+    if img_skip is not None:
+        meta[LEFT_OUT] = True
+    sample = Sample(sid, grasps, image=image, annotation=path, size=size, meta=meta)
+    return [sample], sorted(skips, key=lambda s: s.line or 0)
+
+
+# -- writing ------------------------------------------------------------------------------------
+def _class_of(g: GraspSet, opts: WriteOptions) -> np.ndarray:
+    """Each grasp's class name: its name (UNNAMED where none), ``negative_class`` for a
+    negative where it is set, "" for a negative left out."""
+    names = np.where(g.name == "", UNNAMED, g.name).astype(object)
+    names[~g.label] = opts.negative_class or ""
+    return names
+
+
+def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteReport:
+    """``labels/<split>/<id>.txt`` per sample, its image in ``images/<split>/``, and
+    ``data.yaml``; see the module docstring for what is left out."""
+    import yaml
+
+    opts = opts or WriteOptions()
+    out = Path(out)
+    rep = WriteReport()
+    splits = split_assign.assign(ds.samples, opts)
+    classes = [c for s in ds.samples for c in set(_class_of(s.grasps, opts).tolist()) if c]
+    order = list(opts.classes) if opts.classes is not None else sorted(set(classes))
+    ids = {c: i for i, c in enumerate(order)}
+    scored = 0
+    for s, split in zip(ds.samples, splits, strict=True):
+        g, src = s.grasps, str(s.annotation or s.id)
+        cls = _class_of(g, opts)
+        keep = cls != ""
+        if (~keep).any():
+            why = "negative grasps: not stored (the writing option negative_class names a class)"
+            rep.skips.append(Skip(source_of(s, False), why, count=int((~keep).sum())))
+        unknown = keep & ~np.isin(cls, order)
+        if unknown.any():
+            shown = ", ".join(sorted(set(cls[unknown].tolist())))
+            why = f"class name(s) {shown} not in the writing option classes"
+            rep.skips.append(Skip(src, why, count=int(unknown.sum())))
+        keep &= ~unknown
+        size = image_size(s.image) or s.size
+        if size is None and keep.any():
+            why = "image size unknown (no image header, no size): the sample is left out"
+            rep.skips.append(Skip(src, why, count=int(keep.sum())))
+            continue
+        wh = np.asarray(size or (1, 1), dtype=np.float64)
+        c = g.corners
+        finite = np.isfinite(c).all(axis=(1, 2))
+        if (keep & ~finite).any():
+            rep.skips.append(Skip(src, "non-finite corners", count=int((keep & ~finite).sum())))
+        keep &= finite
+        with np.errstate(invalid="ignore"):
+            inside = ((c >= -1e-6) & (c <= wh + 1e-6)).all(axis=(1, 2))
+        if (keep & ~inside).any():
+            why = "corner outside the image (YOLO-OBB fractions must lie in [0, 1])"
+            rep.skips.append(Skip(src, why, count=int((keep & ~inside).sum())))
+        keep &= inside
+        frac = np.clip(c[keep] / wh, 0.0, 1.0).reshape(-1, 8)
+        score = g.score[keep]
+        has = np.isfinite(score)
+        scored += int(has.sum())
+        txt = plain_decimals(np.where(has, score, 0.0), PLACES).tolist()
+        tail = [f" {t}" if h else "" for t, h in zip(txt, has.tolist(), strict=True)]
+        lines = [
+            f"{ids[k]} {r}{t}\n"
+            for k, r, t in zip(cls[keep].tolist(), format_rows(frac, PLACES), tail, strict=True)
+        ]
+        atomic_write_text(safe_join(out, f"{LABELS}/{split}/{s.id}.txt"), "".join(lines))
+        rep.files += 1
+        rep.grasps += len(lines)
+        if s.image is not None and opts.images != "none":
+            dst = safe_join(out, f"{IMAGES}/{split}/{s.id}{Path(s.image).suffix}")
+            rep.images += int(place_file(Path(s.image), dst, opts.images))
+    doc = _yaml_doc(sorted(set(splits)), order, rep)
+    atomic_write_text(out / YAML, yaml.safe_dump(doc, sort_keys=False, allow_unicode=True))
+    rep.files += 1
+    if scored:
+        rep.notes.append(
+            f"{scored} grasp(s) written with a score (a tenth value, as `yolo predict` "
+            "save_conf writes): ultralytics training reads 9 values a line"
+        )
+    if any(s.depth is not None or s.mask is not None for s in ds.samples):
+        rep.notes.append("depth and mask images are not part of the YOLO-OBB layout")
+    return rep
+
+
+def _yaml_doc(splits: list[str], order: list[str], rep: WriteReport) -> dict:
+    """``data.yaml``: every split as ``<split>: images/<split>``; ``train`` and ``val`` are
+    required, so a missing ``val`` points at the training images (a note)."""
+    doc: dict = {s: f"{IMAGES}/{s}" for s in splits}
+    if "train" not in doc:
+        doc = {"train": doc.get("val", f"{IMAGES}/train"), **doc}
+    if "val" not in doc:
+        doc["val"] = doc["train"]
+        rep.notes.append(
+            "no validation split (the writing option split_fraction makes one): "
+            f"data.yaml's val is {doc['val']}"
+        )
+    doc["names"] = dict(enumerate(order))
+    return doc
