@@ -36,6 +36,7 @@ from .errors import DataError
 from .schema import GraspSet
 
 if TYPE_CHECKING:
+    from .converters.base import ReadOptions
     from .pose import Poses
 
 TOP_KEYS = {"predictions", "angle_convention", "meta"}
@@ -218,12 +219,14 @@ def write(
 
 
 # -- a dataset folder --------------------------------------------------------------------------
-def read_folder(path: Path, fmt: str | None = None, jobs: int = 1) -> Predictions:
+def read_folder(
+    path: Path, fmt: str | None = None, jobs: int = 1, opts: ReadOptions | None = None
+) -> Predictions:
     """Predictions stored as a dataset (any format graspdata reads). Negative-labelled grasps
     are not predictions and are left out (with a warning); without scores, file order ranks."""
     from . import converters
 
-    ds = converters.read(Path(path), fmt, jobs=jobs)
+    ds = converters.read(Path(path), fmt, opts, jobs=jobs)
     if not ds.samples:
         raise DataError("no predictions: the folder holds no samples", path)
     warnings = [f"predictions: skipped {s}" for s in ds.skips]
@@ -239,9 +242,14 @@ def read_folder(path: Path, fmt: str | None = None, jobs: int = 1) -> Prediction
 
 
 def read(
-    path: Path, default_jaw: float | None = None, fmt: str | None = None, jobs: int = 1
+    path: Path,
+    default_jaw: float | None = None,
+    fmt: str | None = None,
+    jobs: int = 1,
+    opts: ReadOptions | None = None,
 ) -> Predictions:
-    """A predictions JSON file, or a dataset folder / annotation file of another format."""
+    """A predictions JSON file, or a dataset folder / annotation file of another format (read
+    with ``opts``)."""
     path = Path(path)
     if not path.exists():
         raise DataError("no such file or folder", path)
@@ -249,7 +257,7 @@ def read(
         return read_json(path, default_jaw)
     if fmt == "json":
         return read_json(path, default_jaw)
-    return read_folder(path, fmt, jobs)
+    return read_folder(path, fmt, jobs, opts)
 
 
 # -- matching to the ground truth --------------------------------------------------------------
@@ -257,7 +265,8 @@ def match(
     preds: Predictions, gt: Dataset, ignore_unknown: bool = False
 ) -> tuple[dict[str, GraspSet], list[str]]:
     """Map each entry to a ground-truth sample id: the id itself, else an image file name
-    (``pcd0100r.png``; folders in the name are ignored when the name alone is unique). Returns
+    (``pcd0100r.png``; folders in the name are ignored when the name alone is unique) or its
+    stem (``pcd0100r``: YOLO names a label file after its image). Returns
     (sample id → grasps, warnings). Unknown images are a DataError unless ``ignore_unknown``;
     two entries naming one sample always are."""
     order = [s.id for s in gt.samples]
@@ -265,7 +274,8 @@ def match(
     by_name: dict[str, list[str]] = {}
     for s in gt.samples:
         if s.image is not None:
-            by_name.setdefault(Path(s.image).name, []).append(s.id)
+            for key in dict.fromkeys((Path(s.image).name, Path(s.image).stem)):
+                by_name.setdefault(key, []).append(s.id)
     out: dict[str, GraspSet] = {}
     owner: dict[str, Entry] = {}
     warnings: list[str] = []

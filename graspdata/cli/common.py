@@ -118,6 +118,7 @@ strict_option = click.option(
 FLAGS = {
     "angle_unit": "--angle-unit",
     "backbone_weights": "--backbone-weights",
+    "classes": "--classes",
     "default_jaw": "--default-jaw",
     "extrinsics": "--extrinsics",
     "fmt": "--from",
@@ -126,11 +127,14 @@ FLAGS = {
     "ignore_unknown": "--ignore-unknown",
     "intrinsics": "--intrinsics",
     "lr": "--lr",
+    "negative_class": "--negative-class",
     "object_regex": "--object-regex",
     "objects": "--objects",
     "overwrite": "--overwrite",
     "per_image": "--per-image",
     "resume": "--resume",
+    "split_csv": "--splits",
+    "split_fraction": "--split-fraction",
     "strict": "--strict",
     "tolerance": "--tolerance",
 }

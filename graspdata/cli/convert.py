@@ -72,6 +72,28 @@ def detect(path: Path) -> None:
     show_default=True,
     help="XML edge to write the gripper opening along.",
 )
+@click.option(
+    "--classes",
+    help="YOLO-OBB output: class names in id order, comma-separated (default: the grasp "
+    "names, sorted; unnamed grasps are 'grasp').",
+)
+@click.option(
+    "--negative-class",
+    metavar="NAME",
+    help="YOLO-OBB / DOTA output: write negative grasps as class NAME (default: left out).",
+)
+@click.option(
+    "--split-fraction",
+    type=click.FloatRange(0, 1),
+    help="YOLO-OBB output: put this share of the samples in the val split (see --seed).",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of --split-fraction.")
+@click.option(
+    "--splits",
+    "split_csv",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="YOLO-OBB output: CSV with columns sample,split (wins over --split-fraction).",
+)
 @read_options
 @strict_option
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty DST.")
@@ -88,6 +110,11 @@ def convert(
     naming: str,
     out_angle_unit: str,
     out_opening_edge: str,
+    classes: str | None,
+    negative_class: str | None,
+    split_fraction: float | None,
+    seed: int,
+    split_csv: Path | None,
     read_opts: converters.ReadOptions,
     strict: bool,
     overwrite: bool,
@@ -111,6 +138,11 @@ def convert(
         naming=naming,
         angle_unit=out_angle_unit,
         opening_edge=out_opening_edge,
+        classes=None if classes is None else tuple(c.strip() for c in classes.split(",")),
+        negative_class=negative_class,
+        split_fraction=split_fraction,
+        split_seed=seed,
+        split_csv=split_csv,
     )
     opts = ConvertOptions(
         src=src,

@@ -97,14 +97,15 @@ def read_file(
             continue
         toks = body.split()
         why = None
+        vals = numbers(toks[:8])
         if len(toks) not in (9, 10):
             why = f"{len(toks)} values, {COUNTS}"
-        elif (vals := numbers(toks[:8])) is None:
+        elif vals is None:
             why = f"non-numeric coordinate {first_non_number(toks[:8])}"
         elif len(toks) == 10 and toks[9] not in ("0", "1"):
             why = f"difficult must be 0 or 1, not {toks[9][:20]!r}"
-        if why is not None:
-            skips.append(Skip(str(path), why, n))
+        if why is not None or vals is None:
+            skips.append(Skip(str(path), why or "", n))
             continue
         rows.append((n, vals, toks[8], len(toks) == 10 and toks[9] == "1"))
     corners = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 4, 2)

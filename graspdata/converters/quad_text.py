@@ -52,7 +52,7 @@ def quad_problems(corners: np.ndarray) -> np.ndarray:
     beyond :data:`base.MAX_VALUE`, or a zero first edge, second edge or area."""
     c = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     why = np.full(len(c), "", dtype=object)
-    big = ~finite_values(c).all(axis=(1, 2))
+    big = ~np.asarray(finite_values(c).all(axis=(1, 2)), dtype=bool)
     why[big] = TOO_LARGE
     ok = ~big
     with np.errstate(over="ignore", invalid="ignore"):
@@ -63,9 +63,18 @@ def quad_problems(corners: np.ndarray) -> np.ndarray:
     return why
 
 
-def format_rows(values: np.ndarray, places: int) -> list[str]:
-    """Each row of (N, K) values as K plain decimals (see :func:`.numbers.plain_decimals`)
-    joined by single spaces."""
+def shortest(values: np.ndarray) -> np.ndarray:
+    """Each value in the fewest digits that read back as the same float, never an exponent,
+    ``-0`` as ``0``: a written fraction scales back to the very pixel it came from."""
+    v = np.asarray(values, dtype=np.float64) + 0.0  # + 0.0 turns -0.0 into 0.0
+    out = [np.format_float_positional(x, unique=True, trim="-") for x in v.ravel().tolist()]
+    return np.array(out, dtype=object).reshape(v.shape)
+
+
+def format_rows(values: np.ndarray, places: int | None = None) -> list[str]:
+    """Each row of (N, K) values as K numbers joined by single spaces: plain decimals of
+    ``places`` decimals (see :func:`.numbers.plain_decimals`), or :func:`shortest`."""
     if not len(values):
         return []
-    return [" ".join(r) for r in plain_decimals(values, places).tolist()]
+    text = shortest(values) if places is None else plain_decimals(values, places)
+    return [" ".join(r) for r in text.tolist()]

@@ -32,13 +32,13 @@ from . import split_assign
 from .base import ReadOptions, WriteOptions, WriteReport, head_lines, source_of, walk_files
 from .imageinfo import image_size
 from .images import LEFT_OUT, image_names, pick, place_file, search
-from .numbers import plain_decimals
 from .quad_text import (
     first_non_number,
     format_rows,
     numbered_lines,
     numbers,
     quad_problems,
+    shortest,
 )
 
 NAME = "yolo-obb"
@@ -54,7 +54,6 @@ ANGLE_UNIT = None  # corners only
 DATA: tuple[str, ...] = ()
 LABELS, IMAGES, YAML = "labels", "images", "data.yaml"
 UNNAMED = "grasp"  # the class of grasps without a name
-PLACES = 12  # decimals of a written fraction: 1e-12 of a 10,000 px image is 1e-8 px
 _CLASS = re.compile(r"\d+")
 COUNTS = "expected 9 (class x1 y1 x2 y2 x3 y3 x4 y4) or 10 (and a score)"
 
@@ -197,18 +196,19 @@ def _parse(path: Path, names: dict[int, str] | None, yaml_path: Path | None):
     for n, body in numbered_lines(path):
         toks = body.split()
         why = None
+        vals = numbers(toks[1:])
         if len(toks) not in (9, 10):
             why = f"{len(toks)} values, {COUNTS}"
         elif not _CLASS.fullmatch(toks[0]):
             why = f"class id {toks[0][:20]!r} is not a whole number"
-        elif (vals := numbers(toks[1:])) is None:
+        elif vals is None:
             why = f"non-numeric value {first_non_number(toks[1:])}"
         elif names is not None and int(toks[0]) not in names:
             why = f"class id {int(toks[0])} is not in the names of {yaml_path}"
         elif not all(0.0 <= v <= 1.0 for v in vals[:8]):
             why = "coordinate outside [0, 1] (values are fractions of the image width and height)"
-        if why is not None:
-            skips.append(Skip(str(path), why, n))
+        if why is not None or vals is None:
+            skips.append(Skip(str(path), why or "", n))
             continue
         rows.append((n, int(toks[0]), vals[:8], vals[8] if len(vals) == 9 else np.nan))
     return rows, skips
@@ -321,11 +321,11 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         score = g.score[keep]
         has = np.isfinite(score)
         scored += int(has.sum())
-        txt = plain_decimals(np.where(has, score, 0.0), PLACES).tolist()
+        txt = shortest(np.where(has, score, 0.0)).tolist()
         tail = [f" {t}" if h else "" for t, h in zip(txt, has.tolist(), strict=True)]
         lines = [
             f"{ids[k]} {r}{t}\n"
-            for k, r, t in zip(cls[keep].tolist(), format_rows(frac, PLACES), tail, strict=True)
+            for k, r, t in zip(cls[keep].tolist(), format_rows(frac), tail, strict=True)
         ]
         atomic_write_text(safe_join(out, f"{LABELS}/{split}/{s.id}.txt"), "".join(lines))
         rep.files += 1

@@ -7,11 +7,13 @@ import csv
 import io
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .. import converters, predictions, scoring
 from ..converters.base import ReadOptions
+from ..converters.imageinfo import image_size
+from ..dataset import Dataset
 from ..errors import UsageError
 from ..outputs import atomic_write_text
 from . import Progress, as_paths
@@ -84,7 +86,9 @@ def score(
         )
     _tick(progress, 1)
     say(f"reading predictions {opts.preds} ...")
-    pr = predictions.read(opts.preds, opts.default_jaw, opts.pred_fmt, opts.jobs)
+    pr = predictions.read(
+        opts.preds, opts.default_jaw, opts.pred_fmt, opts.jobs, _with_sizes(opts.read, gt)
+    )
     by_id, warns = predictions.match(pr, gt, opts.ignore_unknown)
     for w in pr.warnings + warns:
         say(f"warning: {w}")
@@ -131,6 +135,19 @@ def score(
         "per_image": per_image_rows(report),
     }
     return ScoreReport(report, summary)
+
+
+def _with_sizes(ro: ReadOptions, gt: Dataset) -> ReadOptions:
+    """``ro`` with the ground truth's image sizes by sample id and image stem: a prediction
+    folder of labels only (YOLO-OBB) scales its fractions by them."""
+    sizes: dict[str, tuple[int, int]] = {}
+    for s in gt.samples:
+        size = s.size or image_size(s.image)
+        if size is not None:
+            sizes[s.id] = size
+            if s.image is not None:
+                sizes.setdefault(Path(s.image).stem, size)
+    return replace(ro, image_sizes={**sizes, **(ro.image_sizes or {})})
 
 
 def _tick(progress: Progress, done: int) -> None:
