@@ -53,13 +53,12 @@ def _in_label_folder(path: Path) -> bool:
 
 def find(root: Path) -> list[Path]:
     """Every ``*.txt`` in a ``labelTxt*`` folder (``labelTxt``, ``labelTxt-v1.5``, ...) at or
-    under ``root``, and any other ``*.txt`` that :func:`sniff` takes; a named file whatever
-    its folder."""
+    under ``root``; a named file whatever its folder."""
     root = Path(root)
     files = walk_files(root, "*.txt")
     if root.is_file():
         return files
-    return [f for f in files if _in_label_folder(f) or sniff(f)]
+    return [f for f in files if _in_label_folder(f)]
 
 
 def _is_object(text: str) -> bool:
@@ -73,11 +72,10 @@ def _is_object(text: str) -> bool:
 
 
 def sniff(path: Path) -> bool:
-    """The first non-blank lines (up to 8) are header lines or objects: 8 numbers, a category
-    that is not a number, and an optional difficult flag; at least one object."""
-    lines = head_lines(path) or []
-    objects = [ln for ln in lines if not HEADER.fullmatch(ln)]
-    return bool(objects) and all(map(_is_object, objects))
+    """One of the first non-blank lines (up to 8) is an object: 8 numbers, a category that
+    is not a number (so never a YOLO-OBB line) and an optional difficult flag; the others may
+    be header or bad lines (reading reports the bad ones)."""
+    return any(map(_is_object, head_lines(path) or []))
 
 
 # -- reading ------------------------------------------------------------------------------------

@@ -77,16 +77,19 @@ def find(root: Path) -> list[Path]:
 
 
 def _is_line(text: str) -> bool:
+    """A whole class id, 8 fractions in [0, 1] and an optional score."""
     toks = text.split()
-    return (
-        len(toks) in (9, 10) and bool(_CLASS.fullmatch(toks[0])) and numbers(toks[1:]) is not None
-    )
+    if len(toks) not in (9, 10) or not _CLASS.fullmatch(toks[0]):
+        return False
+    vals = numbers(toks[1:])
+    return vals is not None and all(0.0 <= v <= 1.0 for v in vals[:8])
 
 
 def sniff(path: Path) -> bool:
-    """The first non-blank lines (up to 8) are each a whole class id and 8 or 9 numbers."""
-    lines = head_lines(path)
-    return bool(lines) and all(map(_is_line, lines or []))
+    """One of the first non-blank lines (up to 8) is a class id and 8 fractions in [0, 1]
+    (a DOTA line of pixels, or one whose category is a number, is not), with or without a
+    score; the others may be bad lines (reading reports them)."""
+    return any(map(_is_line, head_lines(path) or []))
 
 
 # -- data.yaml ----------------------------------------------------------------------------------
