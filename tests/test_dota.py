@@ -196,7 +196,7 @@ def test_round_trips_keep_quads_within_1e_6_px(tmp_path_factory, quads):
             C.write(cur, out, fmt, WriteOptions(images="none"))
             cur = C.read(out, fmt)
         gap = float(np.abs(cur.samples[0].grasps.corners - g.corners).max())
-        key = f"{chain[0]}>{chain[-1]}"
+        key = ">".join(chain)
         MAX_GAP[key] = max(gap, MAX_GAP.get(key, 0.0))
         assert gap < 1e-6, (chain, gap)
     print(f"max corner error seen: {MAX_GAP}")

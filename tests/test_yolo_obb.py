@@ -337,7 +337,8 @@ def test_round_trips_keep_polygons_within_1e_6_px(tmp_path_factory, rows, size):
             back = C.read(tmp / f"{'_'.join(chain)}{i}", fmt, ReadOptions(image_sizes={"s0": size}))
             cur = Dataset([Sample("s0", back.samples[0].grasps, size=size)])
         gap = float(np.abs(cur.samples[0].grasps.corners - g.corners).max())
-        MAX_GAP[chain[0] + ">" + chain[-1]] = max(gap, MAX_GAP.get(chain[0] + ">" + chain[-1], 0))
+        key = ">".join(chain)
+        MAX_GAP[key] = max(gap, MAX_GAP.get(key, 0.0))
         assert gap < 1e-6, (chain, gap)
     print(f"max corner error seen: {MAX_GAP}")
 

@@ -239,8 +239,8 @@ def read_file(
         skips.append(
             Skip(
                 str(path),
-                f"{what} to scale the fractions by (the reading option image_sizes gives "
-                f"sizes): its {len(rows)} object(s) left out",
+                f"{what} to scale the fractions by (nor a size for {sid!r} from the "
+                f"ground truth): its {len(rows)} object(s) left out",
                 None,
                 len(rows),
             )
