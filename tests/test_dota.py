@@ -100,6 +100,18 @@ def test_convert_to_labelimg2_and_back_keeps_names_and_difficult(hand, tmp_path)
     assert s.grasps.data["difficult"].tolist() == [False, True, False]
 
 
+def test_convert_from_labelimg2_written_by_hand(tmp_path):
+    src = tmp_path / "x"
+    shutil.copytree(DATA.parent / "labelimg2-hand", src)
+    code, out = run_cli("convert", src, tmp_path / "d", "--to", "dota", "--images", "none")
+    assert code == 0, out
+    rows = [ln.split() for ln in (tmp_path / "d/labelTxt/a.txt").read_text().splitlines()]
+    assert [r[8:] for r in rows] == [["cup", "1"], ["mug", "0"]]  # <difficult> kept
+    np.testing.assert_allclose(
+        np.array([r[:8] for r in rows], float).reshape(-1, 4, 2), CORNERS[:2]
+    )
+
+
 def test_writer_replaces_whitespace_in_names_and_notes_scores(tmp_path):
     g = GraspSet.from_params([50], [50], [20], [8], [0], name=["tea cup"], score=[0.5])
     rep = C.write(Dataset([Sample("s", g)]), tmp_path / "d", "dota", WriteOptions(images="none"))
@@ -116,6 +128,7 @@ BAD_LINES = [
     ("20 20 80 20 80 40 20 nan cup 0", "non-numeric coordinate 'nan'"),
     ("20 20 80 20 80 40 20 40 cup 2", "difficult must be 0 or 1, not '2'"),
     ("20 20 20 20 20 20 20 20 cup 0", "degenerate quadrilateral"),
+    ("2e16 20 80 20 80 40 20 40 cup 0", "value beyond"),
 ]
 
 

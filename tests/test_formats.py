@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from graspdata import converters
-from graspdata.converters import cornell, jacquard, labelimg2, rolabelimg
+from graspdata.converters import cornell, dota, jacquard, labelimg2, rolabelimg, yolo_obb
 from graspdata.converters import csv as gcsv
 from graspdata.converters.base import WriteOptions
 from graspdata.converters.protocol import Format
@@ -21,7 +21,7 @@ from graspdata.dataset import Dataset, Sample
 from graspdata.schema import GraspSet
 
 # Checked by a type checker: each module, as a module, is a Format.
-_STATIC: tuple[Format, ...] = (cornell, gcsv, jacquard, labelimg2, rolabelimg)
+_STATIC: tuple[Format, ...] = (cornell, gcsv, jacquard, labelimg2, rolabelimg, yolo_obb, dota)
 
 CAPABILITIES = [n for n, t in Format.__annotations__.items() if n.startswith("HOLDS_")]
 

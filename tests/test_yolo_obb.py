@@ -110,6 +110,18 @@ def test_convert_to_labelimg2_and_back_through_the_cli(hand, tmp_path):
     assert back.name.tolist() == ["cup", "mug"]
 
 
+def test_convert_from_labelimg2_written_by_hand(tmp_path):
+    src = tmp_path / "x"
+    shutil.copytree(DATA.parent / "labelimg2-hand", src)
+    write_png(src / "a.png", W, H)
+    code, out = run_cli("convert", src, tmp_path / "y", "--to", "yolo-obb")
+    assert code == 0, out
+    rows = [ln.split() for ln in (tmp_path / "y/labels/train/a.txt").read_text().splitlines()]
+    assert [r[0] for r in rows] == ["0", "1"]  # cup, mug
+    frac = np.array([r[1:] for r in rows], float).reshape(-1, 4, 2)
+    np.testing.assert_allclose(frac * [W, H], A_CORNERS, atol=1e-9)
+
+
 def _one(grasps: GraspSet, sid: str = "s", size=(W, H)) -> Dataset:
     return Dataset([Sample(sid, grasps, size=size)])
 
@@ -261,6 +273,22 @@ def test_a_bad_data_yaml_is_one_error_naming_it(hand, tmp_path, text, why):
     assert e.value.file.endswith("data.yaml")
     code, out = run_cli("convert", hand, tmp_path / "o", "--to", "cornell")
     assert code == 1 and out.count("\n") == 1 and "data.yaml" in out
+
+
+def test_several_yaml_files_without_a_data_yaml_is_an_error(hand):
+    (hand / "data.yaml").rename(hand / "one.yaml")
+    (hand / "two.yml").write_text("names: [x]\n")
+    with pytest.raises(DataError, match="several YAML files and no data.yaml: one.yaml, two.yml"):
+        C.read(hand)
+    (hand / "two.yml").unlink()  # the only YAML is the dataset's
+    assert {s.id: s for s in C.read(hand)}["a"].grasps.name.tolist() == ["cup", "mug"]
+
+
+def test_a_label_file_that_is_not_utf8_is_one_error_with_its_line(hand, tmp_path):
+    f = hand / "labels/train/a.txt"
+    f.write_bytes(f.read_bytes() + b"0 0.1 \xff\n")
+    code, out = run_cli("convert", hand, tmp_path / "o", "--to", "cornell")
+    assert code == 1 and "a.txt:3: not UTF-8" in out and out.count("\n") == 1
 
 
 def test_without_a_yaml_the_class_id_is_the_name(hand):

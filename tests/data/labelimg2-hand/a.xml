@@ -1,0 +1,33 @@
+<annotation>
+	<folder>hand</folder>
+	<filename>a.png</filename>
+	<size>
+		<width>200</width>
+		<height>100</height>
+		<depth>3</depth>
+	</size>
+	<object>
+		<type>robndbox</type>
+		<name>cup</name>
+		<difficult>1</difficult>
+		<robndbox>
+			<cx>50</cx>
+			<cy>30</cy>
+			<w>60</w>
+			<h>20</h>
+			<angle>0</angle>
+		</robndbox>
+	</object>
+	<object>
+		<type>robndbox</type>
+		<name>mug</name>
+		<difficult>0</difficult>
+		<robndbox>
+			<cx>95</cx>
+			<cy>50</cy>
+			<w>60</w>
+			<h>10</h>
+			<angle>1.5707963267948966</angle>
+		</robndbox>
+	</object>
+</annotation>
