@@ -4,6 +4,7 @@ input, its look-alikes and the round-trip property."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -213,3 +214,27 @@ def test_round_trips_keep_quads_within_1e_6_px(tmp_path_factory, quads):
         MAX_GAP[key] = max(gap, MAX_GAP.get(key, 0.0))
         assert gap < 1e-6, (chain, gap)
     print(f"max corner error seen: {MAX_GAP}")
+
+
+# -- the other commands --------------------------------------------------------------------------
+@pytest.mark.parametrize("fmt", ["dota", "yolo-obb"])
+def test_stats_validate_draw_and_augment_read_both_formats(hand, tmp_path, fmt):
+    src = hand
+    if fmt == "yolo-obb":
+        src = tmp_path / "yolo"
+        shutil.copytree(DATA.parent / "yolo-obb/hand", src)
+        write_png(src / "images/train/a.png", 200, 100)
+        write_png(src / "images/val/b.png", 200, 100)
+    n = {"dota": (1, 3), "yolo-obb": (2, 2)}[fmt]  # (samples, grasps) of each hand dataset
+    code, out = run_cli("stats", src, "--json")
+    assert code == 0 and json.loads(out)["format"] == fmt
+    assert (json.loads(out)["samples"], json.loads(out)["grasps"]) == n
+    code, out = run_cli("validate", src, "--json")
+    assert code == 0 and json.loads(out)["errors"] == 0, out
+    code, out = run_cli("draw", src, "--out", tmp_path / "drawn")
+    assert code == 0 and len(list((tmp_path / "drawn").glob("*.png"))) >= n[0], out
+    code, out = run_cli(
+        "augment", src, tmp_path / "aug", "--copies", "2", "--seed", "0", "--to", fmt
+    )
+    assert code == 0, out
+    assert len(C.read(tmp_path / "aug", fmt)) == 2 * n[0]
