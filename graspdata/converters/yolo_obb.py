@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import re
 from functools import lru_cache
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
@@ -59,11 +60,12 @@ COUNTS = "expected 9 (class x1 y1 x2 y2 x3 y3 x4 y4) or 10 (and a score)"
 
 
 # -- detection ----------------------------------------------------------------------------------
-def _labels_part(path: Path) -> int | None:
-    """Index of the last ``labels`` folder in the absolute path's parts, or None."""
-    parts = Path(os.path.abspath(path)).parts[:-1]
-    hits = [i for i, p in enumerate(parts) if p == LABELS]
-    return hits[-1] if hits else None
+def _split_path(path: Path | str) -> tuple[list[str], int | None]:
+    """The absolute path's parts (strings: this runs for every file) and the index of its
+    last ``labels`` folder, or None."""
+    parts = os.path.abspath(path).split(os.sep)
+    hits = [i for i, p in enumerate(parts[:-1]) if p == LABELS]
+    return parts, (hits[-1] if hits else None)
 
 
 def find(root: Path) -> list[Path]:
@@ -73,7 +75,7 @@ def find(root: Path) -> list[Path]:
     files = walk_files(root, "*.txt")
     if root.is_file():
         return files
-    return [f for f in files if _labels_part(f) is not None]
+    return [f for f in files if _split_path(f)[1] is not None]
 
 
 def _is_line(text: str) -> bool:
@@ -99,11 +101,7 @@ def _yaml_of(path: Path, top: Path) -> Path | None:
     folder = Path(os.path.abspath(path)).parent
     top = Path(os.path.abspath(top))
     while True:
-        names = sorted(
-            e.name
-            for e in os.scandir(folder)
-            if e.name.endswith((".yaml", ".yml")) and e.is_file() and not e.name.startswith(".")
-        )
+        names = _yaml_files(str(folder), os.stat(folder).st_mtime_ns)
         if YAML in names:
             return folder / YAML
         if len(names) == 1:
@@ -113,6 +111,19 @@ def _yaml_of(path: Path, top: Path) -> Path | None:
         if folder == top or folder == folder.parent or not folder.is_relative_to(top):
             return None
         folder = folder.parent
+
+
+@lru_cache(maxsize=64)
+def _yaml_files(folder: str, mtime_ns: int) -> tuple[str, ...]:
+    """The YAML files of a folder (cached by its modification time: a labels folder is
+    listed once, not once per label file)."""
+    return tuple(
+        sorted(
+            e.name
+            for e in os.scandir(folder)
+            if e.name.endswith((".yaml", ".yml")) and e.is_file() and not e.name.startswith(".")
+        )
+    )
 
 
 def class_names(yaml_path: Path) -> dict[int, str]:
@@ -147,33 +158,30 @@ def _names(path: str, mtime_ns: int, size: int) -> dict[int, str]:
 def _dataset_root(path: Path, root: Path) -> Path:
     """The folder that holds ``labels/`` (and ``images/``) when ``root`` lies in it, else
     ``root``: images may be read from there."""
-    i = _labels_part(path)
+    parts, i = _split_path(path)
     if i is None:
         return root
-    top = Path(*Path(os.path.abspath(path)).parts[:i])
-    return top if Path(os.path.abspath(root)).is_relative_to(top) else root
+    top = os.sep.join(parts[:i]) or os.sep
+    real = os.path.abspath(root)
+    return Path(top) if real == top or real.startswith(top.rstrip(os.sep) + os.sep) else root
 
 
 def split_of(path: Path) -> str | None:
     """The folders between ``labels`` and the file (``train``), or None."""
-    i = _labels_part(path)
-    if i is None:
-        return None
-    parts = Path(os.path.abspath(path)).parts[i + 1 : -1]
-    return "/".join(parts) or None
+    parts, i = _split_path(path)
+    return None if i is None else "/".join(parts[i + 1 : -1]) or None
 
 
 def _image(path: Path, root: Path, opts: ReadOptions) -> tuple[Path | None, Skip | None]:
     """``images/`` in place of the last ``labels`` of the label's path, then the usual search
     (see :mod:`.images`)."""
     names = image_names(path.stem)
-    cands: list[str | Path] = []
-    i = _labels_part(path)
+    parts, i = _split_path(path)
+    mirror: list[str] = []
     if i is not None:
-        parts = list(Path(os.path.abspath(path)).parts[:-1])
-        parts[i] = IMAGES
-        cands = [Path(*parts) / n for n in names]
-    cands += list(search(path, root, opts, names))
+        folder = os.sep.join([*parts[:i], IMAGES, *parts[i + 1 : -1]])
+        mirror = [os.path.join(folder, n) for n in names]
+    cands = chain(mirror, search(path, root, opts, names))
     return pick(cands, path, _dataset_root(path, root), opts)
 
 
@@ -303,7 +311,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
             why = f"class name(s) {shown} not in the writing option classes"
             rep.skips.append(Skip(src, why, count=int(unknown.sum())))
         keep &= ~unknown
-        size = image_size(s.image) or s.size
+        size = _size(s.image) or s.size
         if size is None and keep.any():
             why = "image size unknown (no image header, no size): the sample is left out"
             rep.skips.append(Skip(src, why, count=int(keep.sum())))
