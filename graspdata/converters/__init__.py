@@ -34,6 +34,8 @@ FORMATS: dict[str, str] = {
     "csv": "graspdata.converters.csv",
     "cvat": "graspdata.converters.cvat",
     "graspnet": "graspdata.converters.graspnet",
+    "yolo-obb": "graspdata.converters.yolo_obb",
+    "dota": "graspdata.converters.dota",
 }
 
 __all__ = [
