@@ -133,7 +133,8 @@ def render_histogram(hist: dict, width: int = 40, fmt: str = "{:8.2f}") -> list[
 @dataclass(frozen=True)
 class Problem:
     """One problem: ``level`` error, warning or info, a short ``code``, the file (and line) it is
-    in, the sample id where there is one, and a sentence."""
+    in, the sample id where there is one, and a sentence. ``grasps``: the indices (within the
+    sample) of the grasps it is about, where it is about some."""
 
     level: str
     code: str
@@ -141,6 +142,7 @@ class Problem:
     message: str
     line: int | None = None
     sample: str | None = None
+    grasps: tuple[int, ...] = ()
 
     def __str__(self) -> str:
         where = self.file if self.line is None else f"{self.file}:{self.line}"
@@ -285,6 +287,7 @@ def validate(
                         f"{out.size} grasp(s) centred outside the {w}x{h} image (index "
                         f"{_grasp_list(out)}; e.g. ({x[i]:.1f}, {y[i]:.1f}))",
                         sample=s.id,
+                        grasps=tuple(out.tolist()),
                     )
                 )
         bad = np.flatnonzero(degenerate[sl])
@@ -299,6 +302,7 @@ def validate(
                     "e.g. "
                     f"w={g.w[i]:.3g} h={g.h[i]:.3g} area={area[i]:.3g} px²)",
                     sample=s.id,
+                    grasps=tuple(bad.tolist()),
                 )
             )
         far = np.flatnonzero(dev[sl] > tolerance)
@@ -311,6 +315,7 @@ def validate(
                     f"{far.size} quad(s) more than {tolerance:g} px from a rectangle (index "
                     f"{_grasp_list(far)}; worst {dev[sl].max():.2f} px)",
                     sample=s.id,
+                    grasps=tuple(far.tolist()),
                 )
             )
         d = np.flatnonzero(dup[sl])
@@ -322,6 +327,7 @@ def validate(
                     f,
                     f"{d.size} duplicate grasp(s) (index {_grasp_list(d)}: same as an earlier one)",
                     sample=s.id,
+                    grasps=tuple(d.tolist()),
                 )
             )
         pairs = near[slice(*np.searchsorted(near[:, 0], [lo, hi]))] if len(near) else near
@@ -472,6 +478,7 @@ def _near_problems(s: Sample, pairs: np.ndarray, corners: np.ndarray) -> list[Pr
                 "its (corner order or winding may differ)",
                 lj,
                 sample=s.id,
+                grasps=(i, j),
             )
         )
     return out

@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("graspdata.cli.train:train", "Train the reference G-RCenterNet detector."),
     "predict": ("graspdata.cli.predict:predict", "Predict grasps with a trained checkpoint."),
     "export": ("graspdata.cli.export:export", "Export a trained checkpoint to ONNX."),
+    "report": ("graspdata.cli.report:report", "Write one self-contained HTML report page."),
 }
 
 

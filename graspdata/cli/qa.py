@@ -36,11 +36,24 @@ def data_options(fn):
 @click.command()
 @click.argument("data", type=click.Path(exists=True, path_type=Path))
 @data_options
+@click.option(
+    "--plot",
+    "plot_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    metavar="DIR",
+    help="Also write the plots (θ rose, w against h, centres, grasps per image) as PNGs into "
+    "DIR (needs the plots extra).",
+)
 @jobs_option
 @json_option
 @handle_errors
 def stats(
-    data: Path, src_fmt: str | None, read_opts: ReadOptions, jobs: int, as_json: bool
+    data: Path,
+    src_fmt: str | None,
+    plot_dir: Path | None,
+    read_opts: ReadOptions,
+    jobs: int,
+    as_json: bool,
 ) -> None:
     """Summarise DATA: samples, grasps per sample, positives / negatives, w, h and θ
     distributions (terminal histograms), how far quads are from rectangles, what the reader
@@ -51,6 +64,11 @@ def stats(
     ds = converters.read(data, src_fmt, read_opts, jobs)
     st = compute(ds)
     st["path"] = str(data)
+    if plot_dir is not None:
+        from ..plots import dataset_plots, write_plots
+
+        written = write_plots(dataset_plots(ds), plot_dir)
+        click.echo(f"wrote {len(written)} plots into {plot_dir}", err=True)
     if as_json:
         echo_json(st)
         return

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from .. import converters, predictions, scoring
 from ..converters.base import ReadOptions
+from ..dataset import Dataset
 from ..errors import UsageError
 from ..outputs import atomic_write_text
 from . import Progress, as_paths
@@ -56,27 +57,35 @@ class ScoreOptions:
 
 @dataclass
 class ScoreReport:
-    """``summary``: what ``--json`` prints; ``metric``: the metric's own report."""
+    """``summary``: what ``--json`` prints; ``metric``: the metric's own report; ``preds``:
+    the predictions matched to each ground-truth sample id."""
 
     metric: scoring.ScoreReport
     summary: dict
+    preds: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return self.summary
 
 
 def score(
-    opts: ScoreOptions, progress: Progress = None, notify: Callable[[str], None] | None = None
+    opts: ScoreOptions,
+    progress: Progress = None,
+    notify: Callable[[str], None] | None = None,
+    gt_data: Dataset | None = None,
 ) -> ScoreReport:
     """Read both sides, match predictions to samples, score. ``notify(line)``: what is being
     read and each warning, as it happens. ``progress``: (1, 3) ground truth read, (2, 3)
-    predictions read, (3, 3) scored."""
+    predictions read, (3, 3) scored. ``gt_data``: the ground truth already read (from
+    ``opts.gt`` with ``opts.read``), not read again."""
     say = notify or (lambda line: None)
     gt_corners = opts.gt_corners or scoring.DEFAULT_GT_CORNERS[opts.iou_mode]
     if opts.per_image is not None and opts.per_image.is_dir():
         raise UsageError(f"`per_image` {opts.per_image} is a folder")
-    say(f"reading ground truth {opts.gt} ...")
-    gt = converters.read(opts.gt, opts.gt_fmt, opts.read, jobs=opts.jobs)
+    gt = gt_data
+    if gt is None:
+        say(f"reading ground truth {opts.gt} ...")
+        gt = converters.read(opts.gt, opts.gt_fmt, opts.read, jobs=opts.jobs)
     if gt.skips:
         say(
             f"warning: ground truth: {len(gt.skips)} records skipped "
@@ -130,7 +139,7 @@ def score(
         "per_image_csv": None if opts.per_image is None else str(opts.per_image),
         "per_image": per_image_rows(report),
     }
-    return ScoreReport(report, summary)
+    return ScoreReport(report, summary, by_id)
 
 
 def _tick(progress: Progress, done: int) -> None:
