@@ -12,9 +12,7 @@ import math
 from collections.abc import Iterable, Sequence
 from html import escape
 
-CSP = (
-    "default-src 'none'; img-src data:; style-src 'unsafe-inline'; script-src 'unsafe-inline'"
-)
+CSP = "default-src 'none'; img-src data:; style-src 'unsafe-inline'; script-src 'unsafe-inline'"
 
 CSS = """
 body{font:14px/1.4 system-ui,sans-serif;margin:0;color:#222;background:#fafafa}
@@ -26,7 +24,7 @@ dl.counts{display:grid;grid-template-columns:max-content auto;gap:2px 16px;margi
 dl.counts dt{color:#555}dl.counts dd{margin:0;font-weight:600}
 .plots img{width:360px;margin:4px;border:1px solid #ddd;background:#fff}
 .grid{display:flex;flex-wrap:wrap;gap:8px}
-figure.tile{margin:0;width:170px;background:#fff;border:1px solid #ccc;padding:3px}
+figure.tile{margin:0;width:220px;background:#fff;border:1px solid #ccc;padding:3px}
 figure.tile img{width:100%;cursor:zoom-in;display:block}
 figure.tile figcaption{font-size:12px;overflow-wrap:anywhere}
 .note{color:#666;font-style:italic}
@@ -43,41 +41,57 @@ justify-content:center;cursor:zoom-out}
 """
 
 JS = """
-(function(){
-  const box=document.getElementById('lightbox'), big=box.querySelector('img');
-  document.addEventListener('click',function(e){
-    const t=e.target;
-    if(t.matches && t.matches('img.thumb')){big.src=t.src;big.alt=t.alt;box.style.display='flex';}
-    else if(box.contains(t)){box.style.display='none';}
+(function () {
+  const box = document.getElementById('lightbox'), big = box.querySelector('img');
+  document.addEventListener('click', function (e) {
+    const t = e.target;
+    if (t.matches && t.matches('img.thumb')) {
+      big.src = t.src; big.alt = t.alt; box.style.display = 'flex';
+    } else if (box.contains(t)) {
+      box.style.display = 'none';
+    }
   });
-  document.addEventListener('keydown',function(e){if(e.key==='Escape')box.style.display='none';});
-  document.querySelectorAll('table.sortable').forEach(function(table){
-    table.querySelectorAll('th button').forEach(function(btn,col){
-      btn.addEventListener('click',function(){
-        const num=btn.dataset.type==='num', body=table.tBodies[0];
-        const asc=btn.dataset.dir!=='asc'; btn.dataset.dir=asc?'asc':'desc';
-        const key=function(r){const c=r.cells[col];return num?parseFloat(c.dataset.v):c.textContent;};
-        const rows=Array.from(body.rows);
-        rows.sort(function(a,b){
-          const x=key(a), y=key(b);
-          if(num){const nx=isNaN(x), ny=isNaN(y); if(nx||ny) return nx-ny; return asc?x-y:y-x;}
-          return asc?x.localeCompare(y):y.localeCompare(x);
+  document.addEventListener('keydown', function (e) {
+    if (e.key === 'Escape') box.style.display = 'none';
+  });
+  // sortable tables: numbers by their data-v (NaN, i.e. none, always last), text by text
+  document.querySelectorAll('table.sortable').forEach(function (table) {
+    table.querySelectorAll('th button').forEach(function (btn, col) {
+      btn.addEventListener('click', function () {
+        const num = btn.dataset.type === 'num', body = table.tBodies[0];
+        const asc = btn.dataset.dir !== 'asc';
+        btn.dataset.dir = asc ? 'asc' : 'desc';
+        function key(r) {
+          const c = r.cells[col];
+          return num ? parseFloat(c.dataset.v) : c.textContent;
+        }
+        const rows = Array.from(body.rows);
+        rows.sort(function (a, b) {
+          const x = key(a), y = key(b);
+          if (!num) return asc ? x.localeCompare(y) : y.localeCompare(x);
+          if (isNaN(x) || isNaN(y)) return isNaN(x) - isNaN(y);
+          return asc ? x - y : y - x;
         });
-        rows.forEach(function(r){body.appendChild(r);});
+        rows.forEach(function (r) { body.appendChild(r); });
       });
     });
   });
-  const text=document.getElementById('gallery-filter'), code=document.getElementById('gallery-problem');
-  function filter(){
-    const q=text.value.trim().toLowerCase(), p=code.value; let shown=0;
-    document.querySelectorAll('#gallery figure.tile').forEach(function(f){
-      const ok=(!q||f.dataset.id.toLowerCase().includes(q)||f.dataset.names.toLowerCase().includes(q))
-        &&(!p||(' '+f.dataset.problems+' ').includes(' '+p+' '));
-      f.style.display=ok?'':'none'; if(ok) shown++;
+  // the gallery filter: id or name contains the text, and the sample has the problem
+  const text = document.getElementById('gallery-filter');
+  const code = document.getElementById('gallery-problem');
+  function filter() {
+    const q = text.value.trim().toLowerCase(), p = code.value;
+    let shown = 0;
+    document.querySelectorAll('#gallery figure.tile').forEach(function (f) {
+      const hay = (f.dataset.id + ' ' + f.dataset.names).toLowerCase();
+      const has = (' ' + f.dataset.problems + ' ').includes(' ' + p + ' ');
+      const ok = (!q || hay.includes(q)) && (!p || has);
+      f.style.display = ok ? '' : 'none';
+      if (ok) shown++;
     });
-    document.getElementById('gallery-shown').textContent=shown;
+    document.getElementById('gallery-shown').textContent = shown;
   }
-  if(text){text.addEventListener('input',filter);code.addEventListener('change',filter);}
+  if (text) { text.addEventListener('input', filter); code.addEventListener('change', filter); }
 })();
 """
 
@@ -86,7 +100,7 @@ def page(title: str, nav: Sequence[tuple[str, str]], sections: Iterable[str]) ->
     """The whole document: ``nav`` (anchor id, label) links, then the sections."""
     links = "".join(f'<a href="#{escape(i)}">{escape(label)}</a>' for i, label in nav)
     return (
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f'<meta http-equiv="Content-Security-Policy" content="{CSP}">'
         '<link rel="icon" href="data:,">'
         f"<title>{escape(title)}</title><style>{CSS}</style></head><body>"

@@ -3,7 +3,7 @@ image (so that lines stay one crisp pixel wide), encoded as a JPEG ``data:`` URI
 
 Colours are :mod:`graspdata.viz`'s: positives red / green, negatives magenta / grey; with
 predictions the ground truth blue, predictions green where correct and red where not; grasps a
-problem is about are drawn over the rest in yellow, thicker.
+problem is about are drawn over the rest in cyan, thicker.
 """
 
 from __future__ import annotations
@@ -15,11 +15,12 @@ import numpy as np
 
 from .dataset import Sample
 from .schema import GraspSet
-from .viz import GROUND_TRUTH, NEGATIVE, POSITIVE, YELLOW, Style, draw_grasps, load_rgb
+from .viz import GROUND_TRUTH, NEGATIVE, POSITIVE, Style, draw_grasps, load_rgb
 
 SIZE = 320  # px: the longest side of a thumbnail
 QUALITY = 80  # JPEG
-HIGHLIGHT = Style(jaw=YELLOW, opening=YELLOW, centre=YELLOW, jaw_width=3, opening_width=3)
+CYAN = (0, 255, 255)
+HIGHLIGHT = Style(jaw=CYAN, opening=CYAN, centre=CYAN, jaw_width=3, opening_width=3)
 CORRECT = Style(jaw=(0, 200, 0), opening=(0, 200, 0), centre=(0, 200, 0), jaw_width=2)
 WRONG = Style(jaw=(255, 0, 0), opening=(255, 0, 0), centre=(255, 0, 0), jaw_width=2)
 

@@ -110,7 +110,11 @@ def report(
             jobs=jobs,
         )
     opts = ReportOptions(data, out, src_fmt, read_opts, so, max_images, jobs=jobs)
-    rep = run(opts, echo_progress("thumbnails {done}/{total}", 10, quiet or as_json))
+    rep = run(
+        opts,
+        echo_progress("thumbnails {done}/{total}", 10, quiet or as_json),
+        lambda line: click.echo(line, err=True),
+    )
     if as_json:
         echo_json(rep.to_dict())
         return

@@ -9,6 +9,7 @@ many rows), not with the dataset: reading, ``stats``, ``validate`` and scoring a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -73,16 +74,19 @@ class ReportReport:
         }
 
 
-def report(opts: ReportOptions, progress: Progress = None) -> ReportReport:
+def report(
+    opts: ReportOptions, progress: Progress = None, notify: Callable[[str], None] | None = None
+) -> ReportReport:
     """Read, summarise, validate (and score), draw the thumbnails, write ``opts.out``
-    atomically. ``progress(done, total)``: once per thumbnail drawn."""
+    atomically. ``progress(done, total)``: once per thumbnail drawn; ``notify``: the score
+    job's warnings."""
     if opts.out.is_dir():
         raise UsageError(f"`out` {opts.out} is a folder")
     ds = converters.read(opts.data, opts.src_fmt, opts.read, jobs=opts.jobs)
     st = qa.stats(ds)
     st["path"] = str(opts.data)
     problems = qa.validate(ds, opts.tolerance, False, opts.read.angle_unit)
-    sc = run_score(opts.score, gt_data=ds) if opts.score is not None else None
+    sc = run_score(opts.score, notify=notify, gt_data=ds) if opts.score is not None else None
     by_id = {s.id: s for s in ds.samples}
     budget = opts.max_images
     gallery = ds.samples[:budget]
@@ -184,9 +188,10 @@ def _problems(problems, shown, by_id: dict[str, Sample], budget: int, tick) -> s
                 f"<code>{htmlpage.escape(where)}</code> {htmlpage.escape(p.message)}</li>"
             )
         more = htmlpage.note(f"{len(ps) - lines} more not listed") if len(ps) > lines else ""
+        what = htmlpage.escape(qa.CODES.get(code, "").replace("`", ""))
         parts.append(
             f'<details open class="{level}" data-code="{code}"><summary><b>{level}</b> '
-            f"[{code}] × {len(ps)}: {htmlpage.escape(qa.CODES.get(code, ''))}</summary>"
+            f"[{code}] × {len(ps)}: {what}</summary>"
             f"<ul>{''.join(items)}</ul>{more}</details>"
         )
     if not problems:
