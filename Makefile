@@ -22,6 +22,10 @@ $(STAMP): $(BASE)
 	# A CPU build of torch where none is installed (a bare `torch` pulls a multi-GB CUDA build).
 	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install --quiet torch==2.13.0
 	$(PY) -m pip install --quiet -e '.[dev,train]'
+	# The report's browser tests drive the system Chromium (they skip, saying why, without one).
+	command -v chromium >/dev/null || [ "$$(id -u)" != 0 ] || \
+		(apt-get update -qq && apt-get install -y -qq chromium) || \
+		echo "no Chromium: the browser tests of the report will skip"
 	touch $(STAMP)
 
 demo: $(BASE)
