@@ -46,6 +46,8 @@ class ScoreReport:
     or no positive ground truth. ``match_iou`` is the best IoU among angle-matching pairs of
     the top-k predictions (0 when none), so "correct at threshold t" is ``match_iou > t``.
     ``first_correct`` is the 1-based rank of the first correct prediction, 0 when none.
+    ``match_angle`` is the smallest angle difference among the top-k predictions' pairs with
+    IoU > ``iou_threshold`` (inf when none), so "correct at angle a" is ``match_angle ≤ a``.
     """
 
     ids: list[str]
@@ -62,6 +64,7 @@ class ScoreReport:
     iou_mode: str
     gt_corners: str = "rect"
     table_thresholds: tuple[float, ...] = TABLE_THRESHOLDS
+    match_angle: np.ndarray | None = None
 
     @property
     def images(self) -> int:
@@ -91,6 +94,12 @@ class ScoreReport:
         if not self.images:
             return {float(t): float("nan") for t in ts}
         return {float(t): float((self.match_iou > t).mean()) for t in ts}
+
+    def accuracy_at_angle(self, thresholds: Sequence[float]) -> dict[float, float]:
+        """Accuracy at other angle thresholds in radians (same IoU rule and top-k)."""
+        if not self.images or self.match_angle is None:
+            return {float(t): float("nan") for t in thresholds}
+        return {float(t): float((self.match_angle <= t + ANGLE_TOL).mean()) for t in thresholds}
 
     def mean_top1_iou(self) -> float:
         v = self.top1_iou[np.isfinite(self.top1_iou)]
@@ -192,6 +201,9 @@ def score(
     first = np.full(n_img, np.iinfo(np.int64).max)
     np.minimum.at(first, img[hit], p_local[hit] + 1)
     first = np.where(first == np.iinfo(np.int64).max, 0, first)
+    over = ious > iou_threshold
+    match_angle = np.full(n_img, np.inf)
+    np.minimum.at(match_angle, img[over], adiff[over])
 
     # top-1 prediction: best IoU at any angle, and the angle error to that ground truth
     top1_iou = np.full(n_img, np.nan)
@@ -221,4 +233,5 @@ def score(
         iou_mode=iou_mode,
         gt_corners=gt_corners,
         table_thresholds=tuple(float(x) for x in table_thresholds),
+        match_angle=match_angle,
     )

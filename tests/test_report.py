@@ -287,3 +287,27 @@ def test_bad_inputs_fail_as_score_does(tmp_path, sample_data, cornell_preds):
 def test_out_that_is_a_folder_is_refused(tmp_path, sample_data):
     r = run("report", sample_data / "cornell", "--out", tmp_path)
     assert r.exit_code == 2 and re.search(r"--out.*is a directory", r.output), r.output
+
+
+def test_accuracy_at_angle_equals_scoring_again():
+    """The angle curve from one scoring equals scoring again at each angle threshold."""
+    from graspdata import scoring
+
+    rng = np.random.default_rng(3)
+    gt, preds = {}, {}
+    for i in range(40):
+        p = np.column_stack(
+            [rng.uniform(50, 250, 4), rng.uniform(50, 150, 4), rng.uniform(20, 50, 4),
+             rng.uniform(8, 20, 4), rng.uniform(0, np.pi, 4)]
+        )  # fmt: skip
+        gt[f"i{i}"] = GraspSet.from_params(*p.T)
+        q = p[:3].copy()
+        q[:, :2] += rng.normal(0, 5, (3, 2))
+        q[:, 4] = np.mod(q[:, 4] + rng.normal(0, 0.5, 3), np.pi)
+        preds[f"i{i}"] = GraspSet.from_params(*q.T, score=rng.uniform(0, 1, 3))
+    angles = np.radians([5, 10, 20, 30, 45, 90])
+    for k in (1, 2, None):
+        once = scoring.score(gt, preds, top_k=k).accuracy_at_angle(angles)
+        again = [scoring.score(gt, preds, angle_threshold=a, top_k=k).accuracy for a in angles]
+        assert list(once.values()) == pytest.approx(again)
+        assert len(set(again)) > 2  # the curve moves

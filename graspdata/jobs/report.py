@@ -263,7 +263,7 @@ def _scores(sc, so: ScoreOptions, ds: Dataset, failures: list[int], budget: int,
         ]
     )  # fmt: skip
     at_iou = m.accuracy_at(IOUS)
-    at_angle = [_accuracy_at_angle(sc, so, ds, a) for a in ANGLES_DEG]
+    at_angle = list(m.accuracy_at_angle([math.radians(a) for a in ANGLES_DEG]).values())
     curves = htmlpage.png(
         plots.accuracy_curve(list(at_iou), list(at_iou.values()), "IoU threshold (IoU > t)"),
         "accuracy against the IoU threshold",
@@ -321,22 +321,6 @@ def _scores(sc, so: ScoreOptions, ds: Dataset, failures: list[int], budget: int,
     return htmlpage.section("score", "Scores", body) + htmlpage.section(
         "failures", f"Failures ({n_fail})", legend + fail
     )
-
-
-def _accuracy_at_angle(sc, so: ScoreOptions, ds: Dataset, angle_deg: float) -> float:
-    m = sc.metric
-    if math.isclose(angle_deg, so.angle_deg):
-        return m.accuracy if m.images else 0.0
-    r = scoring.score(
-        {x.id: x.grasps for x in ds.samples},
-        sc.preds,
-        iou_threshold=m.iou_threshold,
-        angle_threshold=math.radians(angle_deg),
-        top_k=m.top_k,
-        iou_mode=m.iou_mode,
-        gt_corners=m.gt_corners,
-    )
-    return r.accuracy if r.images else 0.0
 
 
 def _fmt(v, spec: str) -> str:
