@@ -21,8 +21,12 @@ SIZE = 320  # px: the longest side of a thumbnail
 QUALITY = 80  # JPEG
 CYAN = (0, 255, 255)
 HIGHLIGHT = Style(jaw=CYAN, opening=CYAN, centre=CYAN, jaw_width=3, opening_width=3)
-CORRECT = Style(jaw=(0, 200, 0), opening=(0, 200, 0), centre=(0, 200, 0), jaw_width=2)
-WRONG = Style(jaw=(255, 0, 0), opening=(255, 0, 0), centre=(255, 0, 0), jaw_width=2)
+CORRECT = Style(
+    jaw=(0, 200, 0), opening=(0, 200, 0), centre=(0, 200, 0), jaw_width=2, opening_width=2
+)
+WRONG = Style(
+    jaw=(255, 0, 0), opening=(255, 0, 0), centre=(255, 0, 0), jaw_width=2, opening_width=2
+)
 
 
 @dataclass

@@ -20,6 +20,7 @@ from ..converters.base import ReadOptions
 from ..dataset import Dataset, Sample
 from ..errors import UsageError
 from ..outputs import atomic_write_text
+from ..schema import GraspSet
 from . import Progress, as_paths
 from .score import ScoreOptions
 from .score import score as run_score
@@ -293,34 +294,37 @@ def _scores(sc, so: ScoreOptions, ds: Dataset, failures: list[int], budget: int,
     if len(s["per_image"]) > rows_cap:
         tbl += htmlpage.note(f"{len(s['per_image']) - rows_cap} more images not listed")
     body = head + f'<div class="plots">{curves}</div><h3>Per image</h3>{tbl}'
+    return htmlpage.section("score", "Scores", body) + _failure_gallery(sc, so, ds, failures, tick)
+
+
+def _failure_gallery(sc, so: ScoreOptions, ds: Dataset, failures: list[int], tick) -> str:
+    m = sc.metric
     by_id = {x.id: x for x in ds.samples}
-    top = 1 if so.top_k is None else so.top_k
     tiles = []
     for i in failures:
         sid = m.ids[i]
-        pred = sc.preds.get(sid)
-        if pred is None:
-            from ..schema import GraspSet
-
-            pred = GraspSet.empty()
-        n_top = len(pred) if so.top_k is None else top
+        pred = sc.preds.get(sid, GraspSet.empty())
+        n_top = len(pred) if so.top_k is None else so.top_k
         pic = thumbs.scored(by_id[sid], pred, int(m.first_correct[i]), n_top)
-        iou = m.top1_iou[i]
-        caption = f"{sid}: " + ("no prediction" if not len(pred) else f"top-1 IoU {iou:.2f}")
+        iou, err = m.top1_iou[i], math.degrees(m.top1_angle_error[i])
+        if not len(pred):
+            caption = f"{sid}: no prediction"
+        elif not math.isfinite(iou):
+            caption = f"{sid}: no positive ground truth"
+        else:
+            caption = f"{sid}: top-1 IoU {iou:.2f}, angle error {err:.0f}°"
         tiles.append(htmlpage.tile(pic.uri(), caption, {"id": sid}))
         tick()
     n_fail = int((~m.correct).sum())
-    fail = f'<div class="grid">{"".join(tiles)}</div>'
-    if n_fail > len(failures):
-        fail += htmlpage.note(f"{n_fail - len(failures)} more failures not shown")
-    if not n_fail:
-        fail += htmlpage.note("every image is correct")
-    legend = htmlpage.note(
+    body = htmlpage.note(
         "ground truth blue; predictions green where correct, red where not; worst first"
     )
-    return htmlpage.section("score", "Scores", body) + htmlpage.section(
-        "failures", f"Failures ({n_fail})", legend + fail
-    )
+    body += f'<div class="grid">{"".join(tiles)}</div>'
+    if n_fail > len(failures):
+        body += htmlpage.note(f"{n_fail - len(failures)} more failures not shown")
+    if not n_fail:
+        body += htmlpage.note("every image is correct")
+    return htmlpage.section("failures", f"Failures ({n_fail})", body)
 
 
 def _fmt(v, spec: str) -> str:
