@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 import pytest
 from conftest import SAMPLE_DATA, run
-from test_report import jittered
+from test_report import flawed, jittered
 
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome")
 pytestmark = pytest.mark.slow  # starting the browser and making the report: ~5-20 s
@@ -58,7 +58,10 @@ def made(tmp_path_factory) -> dict:
     assert r.exit_code == 0, r.output
     stats = json.loads(run("stats", data, "--json").stdout)
     score = json.loads(run("score", preds, "--gt", data, "--json").stdout)
-    return {"out": out, "stats": stats, "score": score}
+    bad = tmp / "flawed.html"
+    r = run("report", flawed(SAMPLE_DATA, tmp / "flawed"), "--out", bad, "-q")
+    assert r.exit_code == 0, r.output
+    return {"out": out, "stats": stats, "score": score, "flawed": bad}
 
 
 @pytest.fixture
@@ -140,6 +143,22 @@ def test_filter_and_enlarge(page):
     assert big > 2 * small
     page.keyboard.press("Escape")
     assert not page.locator("#lightbox").is_visible()
+
+
+def test_filter_by_problem(browser, made):
+    pg = browser.new_page()
+    pg.goto(made["flawed"].as_uri())
+    codes = pg.eval_on_selector_all("#gallery-problem option", "os => os.map(o => o.value)")
+    assert codes == ["", "centre-outside", "duplicate", "not-rectangle"]
+    pg.select_option("#gallery-problem", "duplicate")
+    shown = pg.eval_on_selector_all(
+        "#gallery figure.tile:visible", "fs => fs.map(f => f.dataset.id)"
+    )
+    assert shown == ["pcd0000"] and pg.inner_text("#gallery-shown") == "1"
+    pg.select_option("#gallery-problem", "")
+    assert pg.locator("#gallery figure.tile:visible").count() == 12
+    assert pg.locator("#problems li.problem img.thumb").count() == 3
+    pg.close()
 
 
 def test_screenshot_is_not_blank(page, tmp_path):
