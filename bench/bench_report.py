@@ -1,10 +1,11 @@
 """Time and file size of ``graspdata report`` against --max-images, for 1,000 and 10,000
 synthetic samples (with predictions, so every section is there). Baseline, measured in the same
-run: reading the dataset and computing ``stats`` alone (what any report must at least do).
-Run with `python bench/bench_report.py [--quick]` (--quick: 1,000 and 2,000 samples).
+run: what any report must do whatever it shows — read the dataset, ``stats``, ``validate``,
+read and score the predictions. Run with `python bench/bench_report.py [--quick]` (--quick:
+1,000 and 2,000 samples).
 
-The claim: the page's size, and the time spent beyond reading and scoring, follow
---max-images, not the number of samples.
+The claim: the page's size, and the time beyond the baseline ("extra": plots, thumbnails,
+HTML), follow --max-images, not the number of samples.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from graspdata import converters, predictions, qa
 from graspdata.converters.base import WriteOptions
 from graspdata.dataset import Dataset, Sample
 from graspdata.jobs.report import ReportOptions, report
-from graspdata.jobs.score import ScoreOptions
+from graspdata.jobs.score import ScoreOptions, score
 from graspdata.schema import GraspSet
 from graspdata.synth import synth_dataset
 
@@ -46,6 +47,13 @@ def dataset(root: Path, n: int, scenes: Dataset) -> tuple[Path, Path]:
     return folder, root / f"preds{n}.json"
 
 
+def baseline(folder: Path, so: ScoreOptions) -> None:
+    ds = converters.read(folder)
+    qa.stats(ds)
+    qa.validate(ds)
+    score(so, gt_data=ds)
+
+
 def timed(fn) -> float:
     t = time.perf_counter()
     fn()
@@ -58,17 +66,18 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         scenes = synth_dataset(root / "scenes", SCENES, size=(320, 240), png_level=1)
-        print(f"{'samples':>8} {'max-images':>10} {'read+stats s':>12} {'report s':>9} {'MB':>6}")
+        heads = ("samples", "max-images", "baseline s", "report s", "extra s", "MB")
+        print(" ".join(f"{h:>10}" for h in heads))
         for n in sizes:
             folder, preds = dataset(root, n, scenes)
-            base = timed(lambda folder=folder: qa.stats(converters.read(folder)))
+            so = ScoreOptions(preds=preds, gt=folder)
+            base = timed(lambda folder=folder, so=so: baseline(folder, so))
             for cap in caps:
                 out = root / f"r{n}_{cap}.html"
-                so = ScoreOptions(preds=preds, gt=folder)
                 opts = ReportOptions(folder, out, score=so, max_images=cap)
                 t = timed(lambda opts=opts: report(opts))
                 mb = out.stat().st_size / 1e6
-                print(f"{n:>8} {cap:>10} {base:>12.2f} {t:>9.2f} {mb:>6.2f}")
+                print(f"{n:>10} {cap:>10} {base:>10.2f} {t:>10.2f} {t - base:>10.2f} {mb:>10.2f}")
 
 
 if __name__ == "__main__":
