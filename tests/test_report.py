@@ -196,6 +196,7 @@ def test_problems_listed_with_file_line_and_thumbnail(tmp_path, sample_data):
     assert sorted(with_sample) == ["pcd0000", "pcd0002", "pcd0004"]
     assert page.thumbs["problems"] == len(with_sample)  # the skips have no sample to show
     assert rep["problems"]["shown"] == 3
+    assert rep["notes"] == ["reading skipped 2 record(s) (2 grasps)"]  # the NaN and zero-size
     code, rep = report(data, "--out", out, "--max-images", 1)
     assert Page(out.read_text(encoding="utf-8")).thumbs["problems"] == 1
 

@@ -119,6 +119,8 @@ def report(
         echo_json(rep.to_dict())
         return
     d = rep.to_dict()
+    for line in d["notes"]:
+        click.echo(f"note: {line}", err=True)
     click.echo(
         f"wrote {out} ({d['bytes'] / 1e6:.2f} MB): {d['samples']} samples, "
         f"{d['problems']['total']} problems, {d['gallery']['shown']} in the gallery"

@@ -127,6 +127,9 @@ def report(
         problems={"total": len(problems), **counts, "shown": len(shown_problems)},
         gallery={"shown": len(gallery), "left_out": len(ds) - len(gallery)},
         score=score_info,
+        notes=[f"reading skipped {len(ds.skips)} record(s) ({ds.n_skipped} grasps)"]
+        if ds.skips
+        else [],
     )
 
 
@@ -232,7 +235,7 @@ def _gallery(ds: Dataset, samples: list[Sample], problems, tick) -> str:
     left = len(ds) - len(samples)
     body = controls + f'<div class="grid">{"".join(tiles)}</div>'
     if left:
-        body += htmlpage.note(f"{left} more samples not shown (max_images {len(samples)})")
+        body += htmlpage.note(f"{left} more samples not shown (the first {len(samples)} are)")
     return htmlpage.section("gallery", "Gallery", body)
 
 
