@@ -73,12 +73,14 @@ def _is_number(v: object) -> TypeGuard[int | float]:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def read_json(path: Path, default_jaw: float | None = None) -> Predictions:
-    """Read and check a predictions JSON file (see the module docstring)."""
+def read_json(path: Path, default_jaw: float | None = None, text: str | None = None) -> Predictions:
+    """Read and check a predictions JSON file (see the module docstring); ``text``: its
+    content, already read (from stdin: ``path`` then only names it)."""
+    from .converters.base import parse_json
     from .converters.base import read_json as load
 
     path = Path(path)
-    doc = load(path)
+    doc = load(path) if text is None else parse_json(text, path)
     if not isinstance(doc, dict):
         raise DataError(
             'expected a JSON object {"predictions": [...]}, found ' + type(doc).__name__, path
@@ -214,7 +216,12 @@ def write(
     """Write the predictions JSON file (:func:`to_json`) atomically."""
     from .outputs import atomic_write_text
 
-    atomic_write_text(Path(path), json.dumps(to_json(preds, poses, frame), indent=1) + "\n")
+    atomic_write_text(Path(path), dumps(to_json(preds, poses, frame)))
+
+
+def dumps(doc: dict) -> str:
+    """The text of a predictions file holding ``doc`` (:func:`to_json`)."""
+    return json.dumps(doc, indent=1) + "\n"
 
 
 # -- a dataset folder --------------------------------------------------------------------------

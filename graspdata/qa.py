@@ -178,8 +178,11 @@ def _grasp_list(idx: np.ndarray, k: int = 8) -> str:
     return shown + (f", … ({len(idx) - k} more)" if len(idx) > k else "")
 
 
-def read_for_validation(path: Path, fmt: str | None, opts=None) -> tuple[Dataset, list[Problem]]:
-    """Read file by file, so that one unreadable file is a problem, not the end of the run."""
+def read_for_validation(
+    path: Path, fmt: str | None, opts=None, progress=None
+) -> tuple[Dataset, list[Problem]]:
+    """Read file by file, so that one unreadable file is a problem, not the end of the run.
+    ``progress(done, total)``: files read."""
     from . import converters
     from .converters.base import ReadOptions
 
@@ -190,12 +193,16 @@ def read_for_validation(path: Path, fmt: str | None, opts=None) -> tuple[Dataset
     root = path if path.is_dir() else path.parent
     ds = Dataset(format=fmt, root=root)
     problems: list[Problem] = []
-    for f in mod.find(path):
+    files = mod.find(path)
+    for i, f in enumerate(files):
         try:
             samples, skips = mod.read_file(f, root, opts)
         except DataError as e:
             problems.append(_read_failure(f, e, fmt, opts))
             continue
+        finally:
+            if progress is not None:
+                progress(i + 1, len(files))
         ds.samples.extend(samples)
         ds.skips.extend(skips)
     return ds, problems

@@ -153,7 +153,7 @@ def test_missing_image_is_drawn_on_a_canvas_with_a_note(tmp_path):
     data = tmp_path / "d"
     data.mkdir()
     (data / "pcd0000cpos.txt").write_text("70 70\n130 70\n130 90\n70 90\n")
-    r = RUN(main, ["draw", str(data), "--out", str(tmp_path / "o"), "-q"])
+    r = RUN(main, ["draw", str(data), "--out", str(tmp_path / "o")])
     assert r.exit_code == 0
     assert "blank canvas" in r.output
     assert (tmp_path / "o" / "pcd0000.png").is_file()

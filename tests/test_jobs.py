@@ -78,7 +78,8 @@ def test_convert_job_report_is_what_the_cli_prints(sample_data, tmp_path):
     seen, progress = calls()
     opts = ConvertOptions(sample_data / "labelimg2", tmp_path / "a", "cornell")
     rep = convert(opts, progress)
-    assert seen == [(1, 2), (2, 2)]
+    n = len(list((sample_data / "labelimg2").rglob("*.xml")))  # one call per file read
+    assert seen == [(i, n) for i in range(1, n + 1)]
     assert rep.written and rep.samples == 12
     assert converters.read(tmp_path / "a", "cornell").n_grasps == rep.grasps_written
     r = CliRunner().invoke(

@@ -7,6 +7,8 @@ import importlib
 
 import click
 
+from .common import add_output_options
+
 # name -> (module:attribute, one-line help shown by `graspdata --help`)
 COMMANDS: dict[str, tuple[str, str]] = {
     "convert": ("graspdata.cli.convert:convert", "Convert a dataset between formats."),
@@ -35,7 +37,7 @@ class LazyGroup(click.Group):
         if name not in COMMANDS:
             return None
         module, attr = COMMANDS[name][0].split(":")
-        return getattr(importlib.import_module(module), attr)
+        return add_output_options(getattr(importlib.import_module(module), attr))
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         rows = [(name, COMMANDS[name][1]) for name in self.list_commands(ctx)]
@@ -51,3 +53,6 @@ def main() -> None:
     Every grasp is (x, y, w, h, θ): centre in pixels, w the gripper opening, h the jaw size,
     θ in [0, π) radians, clockwise on screen. Run `graspdata COMMAND --help` for details.
     """
+
+
+add_output_options(main)  # -q / -v / --progress before the command name too

@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
-from typing import Any
 
 import click
 
 from .. import converters
 from ..errors import UsageError
 from ..limits import MAX_IMAGE_SIDE
-from .common import echo_json, handle_errors, jobs_option, json_option, read_options
+from .common import (
+    echo_json,
+    handle_errors,
+    jobs_option,
+    json_option,
+    progress_of,
+    read_options,
+    say,
+)
 
 _FORMATS = click.Choice(list(converters.FORMATS))
 _DEFAULT_ONLY = (
@@ -108,11 +114,6 @@ def _crop(value: str | None) -> tuple[int, int] | None:
     help="Default pipeline: probability of a horizontal flip [default: 0, as in the paper].",
 )
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty DST.")
-@click.option(
-    "--progress/--no-progress",
-    default=None,
-    help="Progress bar on stderr [default: when stderr is a terminal].",
-)
 @read_options
 @jobs_option
 @json_option
@@ -126,7 +127,6 @@ def augment(
     dst_fmt: str | None,
     pipeline_file: Path | None,
     overwrite: bool,
-    progress: bool | None,
     jobs: int,
     as_json: bool,
     read_opts: converters.ReadOptions,
@@ -167,11 +167,8 @@ def augment(
         jobs=jobs,
         overwrite=overwrite,
     )
-    bar = _Bar(sys.stderr.isatty() if progress is None else progress)
-    try:
+    with progress_of("augmenting") as bar:
         rep = run(opts, bar)
-    finally:
-        bar.close()
     if as_json:
         echo_json(rep.to_dict())
         return
@@ -182,28 +179,8 @@ def augment(
         "(centre left the image)"
     )
     if rep.read_skipped:
-        click.echo(f"{rep.read_skipped} records skipped while reading {src}")
+        say(f"{rep.read_skipped} records skipped while reading {src}")
     if rep.write_skipped:
-        click.echo(f"{rep.write_skipped} grasps the {rep.to_format} format cannot store")
+        say(f"{rep.write_skipped} grasps the {rep.to_format} format cannot store")
     for note in rep.notes:
-        click.echo(f"note: {note}")
-
-
-class _Bar:
-    """The job's progress as a click progress bar on stderr (when ``show`` and there is more
-    than one sample)."""
-
-    def __init__(self, show: bool):
-        self.show = show
-        self.bar: Any = None
-
-    def __call__(self, done: int, total: int) -> None:
-        if self.bar is None and self.show and total > 1:
-            self.bar = click.progressbar(length=total, label="augmenting", file=sys.stderr)
-            self.bar.__enter__()
-        if self.bar is not None:
-            self.bar.update(done - self.bar.pos)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.__exit__(None, None, None)
+        say(f"note: {note}")

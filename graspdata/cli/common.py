@@ -9,6 +9,7 @@ import re
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ from typing import Any
 import click
 
 from ..errors import GraspdataError, Interrupted, UsageError, from_os_error
+from .progress import Bar, wanted
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 
@@ -33,9 +35,12 @@ def handle_errors(fn: Callable) -> Callable:
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
         with _signals_raise():
             try:
-                return fn(*args, **kwargs)
+                res = fn(*args, **kwargs)
+                say(f"took {time.perf_counter() - t0:.2f} s", level=1)
+                return res
             except ModuleNotFoundError as e:
                 extra = _EXTRAS.get((e.name or "").split(".")[0])
                 if extra is None:
@@ -81,18 +86,109 @@ def _signals_raise() -> Iterator[None]:
             signal.signal(s, h)
 
 
-def echo_progress(template: str, parts: int, quiet: bool = False):
-    """A job's ``progress(done, total)`` callback that prints ``template.format(done=,
-    total=)`` to stderr about ``parts`` times (every time for ``parts`` 0); None if ``quiet``."""
-    if quiet:
-        return None
+_OUTPUT = "graspdata.output"  # click ctx.meta key (shared by the group and its commands)
 
-    def show(done: int, total: int) -> None:
-        step = max(1, total // parts) if parts else 1
-        if done % step == 0 or done == total:
-            click.echo(template.format(done=done, total=total), err=True)
 
-    return show
+def _remember(key: str):
+    def store(ctx: click.Context, param: click.Parameter, value) -> None:
+        if value is not None and (value or key == "progress"):  # a flag not given: no say
+            ctx.meta.setdefault(_OUTPUT, {})[key] = value
+
+    return store
+
+
+def output_options() -> list[click.Option]:
+    """-q / -v / --progress: on the group and (through :func:`add_output_options`) on every
+    command; they only record themselves in the click context."""
+    return [
+        click.Option(
+            ["-q", "--quiet"],
+            is_flag=True,
+            expose_value=False,
+            callback=_remember("quiet"),
+            help="Print only errors and the result.",
+        ),
+        click.Option(
+            ["-v", "--verbose"],
+            is_flag=True,
+            expose_value=False,
+            callback=_remember("verbose"),
+            help="Also print timings and per-file detail (every skipped record).",
+        ),
+        click.Option(
+            ["--progress/--no-progress"],
+            default=None,
+            expose_value=False,
+            callback=_remember("progress"),
+            help="Progress bar on stderr [default: when stderr is a terminal].",
+        ),
+    ]
+
+
+def add_output_options(cmd: click.Command) -> click.Command:
+    """Give ``cmd`` (and a group's sub-commands) the options of :func:`output_options`,
+    once."""
+    if isinstance(cmd, click.Group):
+        for sub in cmd.commands.values():
+            add_output_options(sub)
+    if not any(p.name == "quiet" for p in cmd.params):
+        cmd.params.extend(output_options())
+    return cmd
+
+
+def _output() -> dict:
+    ctx = click.get_current_context(silent=True)
+    return {} if ctx is None else ctx.meta.get(_OUTPUT, {})
+
+
+def verbosity() -> int:
+    """-1 with -q, 1 with -v, else 0 (-q wins)."""
+    out = _output()
+    return -1 if out.get("quiet") else 1 if out.get("verbose") else 0
+
+
+def say(message: str, level: int = 0) -> None:
+    """``message`` on stderr when the verbosity is at least ``level`` (0: not with -q; 1:
+    only with -v)."""
+    if verbosity() >= level:
+        click.echo(message, err=True)
+
+
+def progress_bar(label: str, transient: bool = False) -> Bar:
+    """The progress bar of this command (a job's ``progress`` callback); drawn only where
+    :func:`~graspdata.cli.progress.wanted` and not -q."""
+    show = verbosity() >= 0 and wanted(_output().get("progress"))
+    return Bar(label, show, transient)
+
+
+@contextlib.contextmanager
+def progress_of(label: str, transient: bool = False) -> Iterator[Bar]:
+    """:func:`progress_bar` for a block; its line is ended when the block ends."""
+    bar = progress_bar(label, transient)
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+def skip_lines(skips, verbose: bool | None = None, examples: int = 2) -> list[str]:
+    """Skipped records, one line per reason (records, grasps, the first ``examples`` files);
+    every record, one a line, when ``verbose`` (default: -v given)."""
+    if verbose is None:
+        verbose = verbosity() > 0
+    if verbose:
+        return [f"  {s}" + (f" ({s.count} grasps)" if s.count != 1 else "") for s in skips]
+    by: dict[str, list] = {}
+    for s in skips:
+        by.setdefault(s.reason, []).append(s)
+    lines = []
+    for reason, group in sorted(by.items(), key=lambda kv: -len(kv[1])):
+        grasps = sum(s.count for s in group)
+        where = [s.file if s.line is None else f"{s.file}:{s.line}" for s in group]
+        seen = list(dict.fromkeys(where))
+        eg = ", ".join(seen[:examples]) + (", ..." if len(seen) > examples else "")
+        lines.append(f"  {len(group):5d} record(s), {grasps} grasp(s): {reason} (e.g. {eg})")
+    return lines
 
 
 def echo_json(obj: Any) -> None:

@@ -13,8 +13,12 @@ from .common import (
     jobs_option,
     json_option,
     outside_hint,
+    progress_of,
     read_options,
+    say,
+    skip_lines,
     strict_option,
+    verbosity,
 )
 
 _FORMATS = click.Choice(list(converters.FORMATS))
@@ -22,13 +26,18 @@ _FORMATS = click.Choice(list(converters.FORMATS))
 
 @click.command()
 @click.argument("path", type=click.Path(exists=True, path_type=Path))
+@json_option
 @handle_errors
-def detect(path: Path) -> None:
+def detect(path: Path, as_json: bool) -> None:
     """Print the format of the dataset at PATH (a folder or one annotation file).
 
     An unknown or ambiguous folder is an error (exit 2) that names the candidates.
     """
-    click.echo(converters.detect(path))
+    fmt = converters.detect(path)
+    if as_json:
+        echo_json({"path": str(path), "format": fmt})
+    else:
+        click.echo(fmt)
 
 
 @click.command()
@@ -124,7 +133,8 @@ def convert(
         jobs=jobs,
     )
     try:
-        rep = convert(opts)
+        with progress_of("reading") as bar:
+            rep = convert(opts, bar)
     except StrictFailure as e:
         _report(e.report, as_json)
         raise
@@ -135,6 +145,10 @@ def _report(rep, as_json: bool) -> None:
     out = rep.to_dict()
     if as_json:
         echo_json(out)
+        return
+    result = f"wrote {rep.dst}" if rep.written else "nothing written"
+    if verbosity() < 0:
+        click.echo(result)
         return
     click.echo(f"graspdata convert: {rep.src} ({rep.from_format}) -> {rep.dst} ({rep.to_format})")
     for key, label in [
@@ -147,13 +161,11 @@ def _report(rep, as_json: bool) -> None:
     ]:
         click.echo(f"  {label:<15} {out[key]}")
     if rep.skips:
-        click.echo("skipped records:")
-        for s in rep.skips:
-            n = f" ({s.count} grasps)" if s.count != 1 else ""
-            click.echo(f"  {s}{n}")
+        click.echo("skipped records" + ("" if verbosity() > 0 else " (by reason; -v: each)") + ":")
+        click.echo("\n".join(skip_lines(rep.skips)))
         hint = outside_hint(rep.skips)
         if hint:
             click.echo(hint)
     for note in rep.notes:
-        click.echo(f"note: {note}")
-    click.echo(f"wrote {rep.dst}" if rep.written else "nothing written")
+        say(f"note: {note}")
+    click.echo(result)

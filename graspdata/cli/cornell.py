@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..limits import MAX_IMAGE_SIDE
-from .common import echo_json, echo_progress, handle_errors, jobs_option, json_option
+from .common import echo_json, handle_errors, jobs_option, json_option, progress_of
 from .synth import parse_size
 
 
@@ -48,7 +48,6 @@ def cornell() -> None:
     help="Depth unit: metres (GG-CNN's: the clouds' millimetres / 1000) or mm as is.",
 )
 @click.option("--overwrite", is_flag=True, help="Replace existing pcdNNNNd.tiff files.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
 @jobs_option
 @json_option
 @handle_errors
@@ -59,7 +58,6 @@ def depth(
     size: str,
     units: str,
     overwrite: bool,
-    quiet: bool,
     jobs: int,
     as_json: bool,
 ) -> None:
@@ -81,7 +79,8 @@ def depth(
         overwrite=overwrite,
         jobs=jobs,
     )
-    rep = run(opts, echo_progress("cornell depth: {done}/{total}", 20, quiet))
+    with progress_of("depth") as bar:
+        rep = run(opts, bar)
     if as_json:
         echo_json(rep.to_dict())
     else:

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..converters.base import ReadOptions
-from .common import echo_json, echo_progress, handle_errors, json_option
+from .common import echo_json, handle_errors, json_option, progress_of, say
 from .qa import data_options
 
 
@@ -62,7 +62,6 @@ from .qa import data_options
     help="Samples on the contact sheet (the first N drawn).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty OUT.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
 @json_option
 @handle_errors
 def draw(
@@ -79,7 +78,6 @@ def draw(
     sheet_cols: int,
     sheet_max: int,
     overwrite: bool,
-    quiet: bool,
     as_json: bool,
 ) -> None:
     """Draw each sample's grasps into OUT/<id>.png: jaw edges red, opening edges green, centre
@@ -103,7 +101,8 @@ def draw(
         sheet_max=sheet_max,
         overwrite=overwrite,
     )
-    rep = run(opts, echo_progress("draw: {done}/{total}", 10, quiet))
+    with progress_of("drawing") as bar:
+        rep = run(opts, bar)
     if as_json:
         echo_json(rep.to_dict())
     else:
@@ -112,4 +111,4 @@ def draw(
             + (" (+ contact_sheet.png)" if sheet else "")
         )
         for n in rep.notes:
-            click.echo(f"note: {n}", err=True)
+            say(f"note: {n}")

@@ -10,7 +10,9 @@ from pathlib import Path
 import click
 
 from .. import converters
-from .common import echo_json, echo_progress, handle_errors, json_option, read_options
+from ..errors import UsageError
+from ..predictions import dumps
+from .common import echo_json, handle_errors, json_option, progress_of, read_options
 
 
 @click.command()
@@ -19,9 +21,9 @@ from .common import echo_json, echo_progress, handle_errors, json_option, read_o
 @click.option(
     "--out",
     "out",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
     required=True,
-    help="Predictions JSON to write (the file `graspdata score` reads).",
+    help="Predictions JSON to write (the file `graspdata score` reads); - for stdout.",
 )
 @click.option(
     "--from",
@@ -88,10 +90,13 @@ def predict(
     from ..jobs.predict import PredictOptions
     from ..jobs.predict import predict as run
 
+    to_stdout = str(out) == "-"
+    if to_stdout and as_json:
+        raise UsageError("--out - and --json both print to stdout: give one")
     opts = PredictOptions(
         checkpoint=checkpoint,
         inputs=inputs,
-        out=out,
+        out=None if to_stdout else out,
         fmt=fmt,
         read=read_opts,
         top_k=top_k,
@@ -102,8 +107,12 @@ def predict(
         extrinsics=extrinsics,
         overwrite=overwrite,
     )
-    rep = run(opts, echo_progress("  {done}/{total} images", 0))
-    msg = f"wrote {rep.grasps} grasps for {rep.images} images to {out}"
+    with progress_of("predicting") as bar:
+        rep = run(opts, bar)
+    if to_stdout:
+        click.echo(dumps(rep.document), nl=False)
+    where = "stdout" if to_stdout else out
+    msg = f"wrote {rep.grasps} grasps for {rep.images} images to {where}"
     if rep.without_pose is not None:
         missing = rep.without_pose
         msg += f"; {rep.grasps - sum(missing.values())} with a pose ({rep.frame} frame)"

@@ -18,7 +18,11 @@ from .common import (
     jobs_option,
     json_option,
     outside_hint,
+    progress_of,
     read_options,
+    say,
+    skip_lines,
+    verbosity,
 )
 
 
@@ -48,17 +52,24 @@ def stats(
     from ..qa import render_histogram
     from ..qa import stats as compute
 
-    ds = converters.read(data, src_fmt, read_opts, jobs)
+    with progress_of("reading") as bar:
+        ds = converters.read(data, src_fmt, read_opts, jobs, progress=bar)
     st = compute(ds)
     st["path"] = str(data)
     if as_json:
         echo_json(st)
         return
     per = st["grasps_per_sample"]
+    counts = (
+        f"samples {st['samples']}  grasps {st['grasps']}  positive {st['positives']}  "
+        f"negative {st['negatives']}"
+    )
+    if verbosity() < 0:
+        click.echo(f"{data} ({st['format']}): {counts}")
+        return
     lines = [
         f"{data} ({st['format']})",
-        f"  samples {st['samples']}  grasps {st['grasps']}  positive {st['positives']}  "
-        f"negative {st['negatives']}",
+        f"  {counts}",
         f"  grasps per sample: min {per['min']}  median {per['median']:g}  max {per['max']}"
         f"  (samples without grasps: {st['samples_without_grasps']})",
         f"  images {st['images']['with_image']}  depth {st['images']['with_depth']}  sizes "
@@ -90,8 +101,7 @@ def stats(
     sk = st["skipped"]
     lines.append("")
     lines.append(f"skipped by the reader: {sk['records']} record(s), {sk['grasps']} grasp(s)")
-    for reason, n in list(sk["by_reason"].items())[:10]:
-        lines.append(f"  {n:6d}  {reason}")
+    lines.extend(skip_lines(ds.skips))
     click.echo("\n".join(lines))
 
 
@@ -133,7 +143,8 @@ def validate(
     from ..qa import CODES, ERROR, WARNING, count_levels, read_for_validation
     from ..qa import validate as check
 
-    ds, problems = read_for_validation(data, src_fmt, read_opts)
+    with progress_of("reading") as bar:
+        ds, problems = read_for_validation(data, src_fmt, read_opts, bar)
     problems += check(ds, tolerance, decode, read_opts.angle_unit)
     counts = count_levels(problems)
     failed = counts[ERROR] > 0 or (fail_on == WARNING and counts[WARNING] > 0)
@@ -151,10 +162,11 @@ def validate(
         )
     else:
         for p in problems:
-            click.echo(flag_text(str(p)))
+            if p.level == ERROR or verbosity() >= 0:
+                click.echo(flag_text(str(p)))
         hint = outside_hint(ds.skips)
         if hint:
-            click.echo(hint)
+            say(hint)
         click.echo(
             f"{data} ({ds.format}): {len(ds)} samples, {counts[ERROR]} error(s), "
             f"{counts[WARNING]} warning(s)",

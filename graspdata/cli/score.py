@@ -2,14 +2,24 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import click
 
 from .. import converters, scoring
 from ..converters.base import ReadOptions
+from ..errors import UsageError
 from ..iou import IOU_MODES
-from .common import echo_json, handle_errors, jobs_option, json_option, read_options
+from .common import (
+    echo_json,
+    handle_errors,
+    jobs_option,
+    json_option,
+    progress_of,
+    read_options,
+    verbosity,
+)
 
 _FORMATS = list(converters.FORMATS)
 
@@ -28,7 +38,7 @@ def _top_k(ctx, param, value: str) -> int | None:
 
 
 @click.command()
-@click.argument("preds", type=click.Path(exists=True, path_type=Path))
+@click.argument("preds", type=click.Path(exists=True, allow_dash=True, path_type=Path))
 @click.option(
     "--gt",
     "gt_path",
@@ -126,17 +136,24 @@ def score(
 ) -> None:
     """Score the predicted grasps in PREDS against the ground truth --gt DATA.
 
-    PREDS is a predictions JSON file (see docs/score.md) or a dataset in any format graspdata
-    reads. For each image the best-scored prediction (or any of the --top-k best) is correct
-    when some positive ground-truth grasp is within --angle degrees (mod 180°) and overlaps it
-    with IoU > --iou. Accuracy = correct images / ground-truth images; images without a
-    prediction count as failures and are listed.
+    PREDS is a predictions JSON file (see docs/score.md; - reads it from stdin) or a dataset
+    in any format graspdata reads. For each image the best-scored prediction (or any of the
+    --top-k best) is correct when some positive ground-truth grasp is within --angle degrees
+    (mod 180°) and overlaps it with IoU > --iou. Accuracy = correct images / ground-truth
+    images; images without a prediction count as failures and are listed.
     """
     from ..jobs.score import ScoreOptions
     from ..jobs.score import score as run
 
+    text = None
+    if str(preds) == "-":
+        if pred_format not in (None, "json"):
+            raise UsageError("PREDS - (stdin) is a predictions JSON; --pred-format json only")
+        text = sys.stdin.read()
+        preds = Path("<stdin>")
     opts = ScoreOptions(
         preds=preds,
+        preds_text=text,
         gt=gt_path,
         gt_fmt=gt_format,
         pred_fmt=pred_format,
@@ -151,11 +168,16 @@ def score(
         read=read_opts,
         jobs=jobs,
     )
-    rep = run(opts, notify=lambda line: click.echo(line, err=True))
+    with progress_of("reading ground truth") as bar:
+        rep = run(opts, bar, notify=lambda line: bar.echo(line) if verbosity() >= 0 else None)
     if as_json:
         echo_json(rep.to_dict())
-        return
-    click.echo(format_report(rep.metric, rep.summary))
+    elif verbosity() < 0:
+        s = rep.summary
+        acc = "n/a" if s["accuracy"] is None else f"{100 * s['accuracy']:.2f} %"
+        click.echo(f"accuracy {acc} ({s['correct']}/{s['images']} images)")
+    else:
+        click.echo(format_report(rep.metric, rep.summary))
 
 
 def format_report(report: scoring.ScoreReport, s: dict) -> str:

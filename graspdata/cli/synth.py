@@ -9,7 +9,7 @@ import click
 from .. import converters
 from ..errors import UsageError
 from ..limits import MAX_IMAGE_SIDE, check_image_size
-from .common import echo_json, echo_progress, handle_errors, json_option
+from .common import echo_json, handle_errors, json_option, progress_of, say
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -37,8 +37,15 @@ def _parse_range(text: str) -> tuple[int, int]:
 @click.command()
 @click.argument("out", type=click.Path(path_type=Path))
 @click.option(
-    "--n", "n", type=click.IntRange(1), default=10, show_default=True, help="Number of scenes."
+    "-n",
+    "--scenes",
+    "n",
+    type=click.IntRange(1),
+    default=10,
+    show_default=True,
+    help="Number of scenes.",
 )
+@click.option("--n", "n_old", type=click.IntRange(1), hidden=True)  # the old name of -n
 @click.option(
     "--seed",
     type=int,
@@ -99,12 +106,12 @@ def _parse_range(text: str) -> tuple[int, int]:
     help="PNG compression level 0-9 (default: OpenCV's, the fastest).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty OUT.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
 @json_option
 @handle_errors
 def synth(
     out: Path,
     n: int,
+    n_old: int | None,
     seed: int,
     size: str,
     fmt: str,
@@ -117,7 +124,6 @@ def synth(
     noise: float,
     png_level: int | None,
     overwrite: bool,
-    quiet: bool,
     as_json: bool,
 ) -> None:
     """Write N synthetic scenes with known grasps into OUT, in format FORMAT.
@@ -132,7 +138,7 @@ def synth(
 
     opts = SynthOptions(
         out=out,
-        n=n,
+        n=n if n_old is None else n_old,
         seed=seed,
         size=parse_size(size),
         fmt=fmt,
@@ -146,7 +152,8 @@ def synth(
         png_level=png_level,
         overwrite=overwrite,
     )
-    rep = run(opts, echo_progress("synth: {done}/{total} scenes", 10, quiet))
+    with progress_of("synth") as bar:
+        rep = run(opts, bar)
     if as_json:
         echo_json(rep.to_dict())
         return
@@ -155,6 +162,6 @@ def synth(
         f"{rep.negatives} negative grasps, as {fmt} into {out}"
     )
     for why, count in rep.not_written_why.items():
-        click.echo(f"note: {count} grasp(s) not written by the {fmt} writer: {why}", err=True)
+        say(f"note: {count} grasp(s) not written by the {fmt} writer: {why}")
     for note in rep.notes:
-        click.echo(f"note: {note}", err=True)
+        say(f"note: {note}")

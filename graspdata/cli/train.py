@@ -12,7 +12,7 @@ import click
 from .. import converters
 from ..limits import MAX_INPUT_SIZE
 from ..train import choices
-from .common import echo_json, handle_errors, json_option, read_options
+from .common import echo_json, handle_errors, json_option, progress_of, read_options, verbosity
 
 _FORMATS = click.Choice(list(converters.FORMATS))
 
@@ -188,7 +188,9 @@ def train(
 ) -> None:
     """Train G-RCenterNet on DATA (any format graspdata reads) into the run folder --out.
 
-    Prints one line per epoch (loss, validation accuracy by the rectangle metric) to stderr.
+    Prints one line per epoch (loss, validation accuracy by the rectangle metric) to stderr,
+    with a progress bar through each epoch on a terminal, and at the end the run folder and
+    its best checkpoint.
     Under `torchrun --nproc_per_node N` it trains with DistributedDataParallel (gloo on CPU,
     nccl on CUDA); only rank 0 writes.
     """
@@ -212,6 +214,17 @@ def train(
         overwrite=overwrite,
         read=read_opts,
     )
-    rep = run(opts, notify=lambda line: click.echo(line, err=True))
+    with progress_of("epoch", transient=True) as bar:
+        rep = run(
+            opts, notify=lambda line: bar.echo(line) if verbosity() >= 0 else None, progress=bar
+        )
     if as_json:
         echo_json(rep.to_dict())
+        return
+    s = rep.to_dict()
+    best = (
+        ""
+        if s.get("best_acc") is None
+        else f" (val acc {100 * s['best_acc']:.1f}% at epoch {s['best_epoch']})"
+    )
+    click.echo(f"run folder {out}: best checkpoint {out / 'best.pt'}{best}, last {out / 'last.pt'}")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib
 import os
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import replace
 from itertools import islice
 from pathlib import Path
@@ -96,7 +97,11 @@ def _read_chunk(args) -> list[tuple[list[Sample], list[Skip]]]:
 
 
 def read(
-    path: Path, fmt: str | None = None, opts: ReadOptions | None = None, jobs: int = 1
+    path: Path,
+    fmt: str | None = None,
+    opts: ReadOptions | None = None,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Dataset:
     """Read every annotation file of format ``fmt`` (detected when None) under ``path``.
 
@@ -104,7 +109,7 @@ def read(
     to ``path``. Every file the walk leaves out is a Skip of 0 grasps (see ``base.walk``).
     Raises DataError for a file that cannot be read at all, UsageError when ``path`` holds no
     file of ``fmt`` and DataError when its files hold no sample, both saying what ``path``
-    looks like.
+    looks like. ``progress(done, total)``: annotation files read so far.
     """
     path = Path(path)
     if fmt is None:
@@ -118,10 +123,18 @@ def read(
     if jobs > 1 and len(files) > 64:
         n = max(1, len(files) // (jobs * 4))
         chunks = [(fmt, files[i : i + n], root, opts) for i in range(0, len(files), n)]
+        results = []
         with workers.pool(jobs) as ex:
-            results = [r for part in ex.map(_read_chunk, chunks) for r in part]
+            for part in ex.map(_read_chunk, chunks):
+                results.extend(part)
+                if progress is not None:
+                    progress(len(results), len(files))
     else:
-        results = _read_chunk((fmt, files, root, opts))
+        mod, results = get(fmt), []
+        for f in files:
+            results.append(mod.read_file(f, root, opts))
+            if progress is not None:
+                progress(len(results), len(files))
     ds = Dataset(format=fmt, root=root)
     ds.skips.extend(walk(path)[1])
     for samples, skips in results:

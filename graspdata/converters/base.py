@@ -163,9 +163,13 @@ def read_json(path: Path) -> object:
     """A JSON document (UTF-8, see :func:`read_text`); a DataError naming the file, never a
     traceback, for malformed JSON, nesting deeper than the parser's stack or an integer of
     more digits than Python converts."""
+    return parse_json(read_text(path), path)
+
+
+def parse_json(text: str, path: Path | str) -> object:
+    """The JSON document ``text``, read from ``path`` (named in errors, as :func:`read_json`)."""
     import json
 
-    text = read_text(path)
     try:
         return json.loads(text)
     except json.JSONDecodeError as e:

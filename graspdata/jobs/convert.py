@@ -82,16 +82,14 @@ def skip_dict(s: Skip) -> dict:
 
 def convert(opts: ConvertOptions, progress: Progress = None) -> ConvertReport:
     """Read ``opts.src`` and write it as ``opts.dst_fmt`` into ``opts.dst``, atomically: on any
-    error ``dst`` is left as it was. ``progress`` is called after reading (1, 2) and after
-    writing (2, 2). Raises :class:`StrictFailure` when ``strict`` and a record is skipped."""
+    error ``dst`` is left as it was. ``progress(done, total)``: annotation files read.
+    Raises :class:`StrictFailure` when ``strict`` and a record is skipped."""
     check_src_dst(opts.src, opts.dst)
     src_fmt = opts.src_fmt or converters.detect(opts.src)
-    ds = converters.read(opts.src, src_fmt, opts.read, jobs=opts.jobs)
+    ds = converters.read(opts.src, src_fmt, opts.read, jobs=opts.jobs, progress=progress)
     rep = ConvertReport(
         opts.src, opts.dst, src_fmt, opts.dst_fmt, len(ds), ds.n_grasps, list(ds.skips)
     )
-    if progress is not None:
-        progress(1, 2)
     if opts.strict and ds.skips:
         msg = f"{ds.n_skipped} record(s) skipped with `strict=True`; nothing written"
         raise StrictFailure(msg, opts.src, rep)
@@ -105,6 +103,4 @@ def convert(opts: ConvertOptions, progress: Progress = None) -> ConvertReport:
             raise StrictFailure(msg, opts.src, rep)
     rep.grasps_written, rep.files_written, rep.images_written = wrep.grasps, wrep.files, wrep.images
     rep.written = True
-    if progress is not None:
-        progress(2, 2)
     return rep

@@ -10,6 +10,7 @@ from .. import converters, predictions
 from ..converters.base import ReadOptions
 from ..errors import DataError, UsageError
 from ..imageio import IMAGE_EXTS
+from ..outputs import atomic_write_text
 from . import Progress, as_paths
 
 #: (id, image path, depth path or None): one image to predict on.
@@ -22,11 +23,12 @@ class PredictOptions:
     one image); None: a dataset when a format is detected, else images. ``top_k`` grasps
     per image of heatmap score at least ``threshold``; ``batch`` images per forward pass;
     ``threads``: torch CPU threads (None: torch's). ``intrinsics`` (and ``extrinsics``):
-    JSON files of :mod:`graspdata.pose`, for a gripper pose per grasp."""
+    JSON files of :mod:`graspdata.pose`, for a gripper pose per grasp. ``out`` None: nothing
+    is written, the report's ``document`` holds the predictions."""
 
     checkpoint: Path
     inputs: Path
-    out: Path
+    out: Path | None
     fmt: str | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
     top_k: int = 10
@@ -44,16 +46,18 @@ class PredictOptions:
 @dataclass
 class PredictReport:
     """``frame`` and ``without_pose`` (grasps without a pose, by reason): None without
-    intrinsics."""
+    intrinsics. ``document``: the predictions JSON document (:func:`predictions.to_json`)."""
 
-    out: Path
+    out: Path | None
     images: int
     grasps: int
     frame: str | None = None
     without_pose: dict[str, int] | None = None
+    document: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
-        res: dict = {"images": self.images, "grasps": self.grasps, "out": str(self.out)}
+        out = None if self.out is None else str(self.out)
+        res: dict = {"images": self.images, "grasps": self.grasps, "out": out}
         if self.without_pose is not None:
             res["without_pose"] = dict(self.without_pose)
         return res
@@ -62,7 +66,7 @@ class PredictReport:
 def predict(opts: PredictOptions, progress: Progress = None) -> PredictReport:
     """Predict on every input image and write ``opts.out`` atomically. ``progress(done,
     total)`` in images, after each batch is read."""
-    if opts.out.exists() and not opts.overwrite:
+    if opts.out is not None and opts.out.exists() and not opts.overwrite:
         raise UsageError(f"output {opts.out} exists (use `overwrite=True` to replace it)")
     if opts.extrinsics is not None and opts.intrinsics is None:
         raise UsageError("`extrinsics` needs `intrinsics`")
@@ -106,13 +110,16 @@ def predict(opts: PredictOptions, progress: Progress = None) -> PredictReport:
         depth_of = {sid: d for sid, _, d in items if d is not None}
         poses = {sid: sample_poses(g, depth_of[sid], K, T) for sid, g in preds.items()}
         frame = "base" if T is not None else "camera"
-    predictions.write(opts.out, preds, poses, frame or "camera")
+    doc = predictions.to_json(preds, poses, frame or "camera")
+    if opts.out is not None:
+        atomic_write_text(opts.out, predictions.dumps(doc))
     return PredictReport(
         opts.out,
         images=len(preds),
         grasps=sum(len(g) for g in preds.values()),
         frame=frame,
         without_pose=None if poses is None else predictions.without_pose(poses),
+        document=doc,
     )
 
 

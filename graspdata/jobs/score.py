@@ -33,7 +33,8 @@ class ScoreOptions:
     """``preds``: a predictions JSON file or a dataset (``pred_fmt``: "json" or a format;
     None: json for a .json file, else detected). ``top_k`` None: any prediction may be the
     correct one. ``gt_corners`` None: the default of ``iou_mode``. ``per_image``: also write
-    the per-image CSV there. The rest: :func:`graspdata.scoring.score`."""
+    the per-image CSV there. ``preds_text``: the predictions JSON itself, already read
+    (``preds`` then only names it). The rest: :func:`graspdata.scoring.score`."""
 
     preds: Path
     gt: Path
@@ -49,6 +50,7 @@ class ScoreOptions:
     per_image: Path | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
     jobs: int = 1
+    preds_text: str | None = None
 
     def __post_init__(self) -> None:
         as_paths(self, "preds", "gt", "per_image")
@@ -69,26 +71,26 @@ def score(
     opts: ScoreOptions, progress: Progress = None, notify: Callable[[str], None] | None = None
 ) -> ScoreReport:
     """Read both sides, match predictions to samples, score. ``notify(line)``: what is being
-    read and each warning, as it happens. ``progress``: (1, 3) ground truth read, (2, 3)
-    predictions read, (3, 3) scored."""
+    read and each warning, as it happens. ``progress(done, total)``: ground-truth files read."""
     say = notify or (lambda line: None)
     gt_corners = opts.gt_corners or scoring.DEFAULT_GT_CORNERS[opts.iou_mode]
     if opts.per_image is not None and opts.per_image.is_dir():
         raise UsageError(f"`per_image` {opts.per_image} is a folder")
     say(f"reading ground truth {opts.gt} ...")
-    gt = converters.read(opts.gt, opts.gt_fmt, opts.read, jobs=opts.jobs)
+    gt = converters.read(opts.gt, opts.gt_fmt, opts.read, jobs=opts.jobs, progress=progress)
     if gt.skips:
         say(
             f"warning: ground truth: {len(gt.skips)} records skipped "
             f"({gt.n_skipped} grasps), first: {gt.skips[0]}"
         )
-    _tick(progress, 1)
     say(f"reading predictions {opts.preds} ...")
-    pr = predictions.read(opts.preds, opts.default_jaw, opts.pred_fmt, opts.jobs)
+    if opts.preds_text is not None:
+        pr = predictions.read_json(opts.preds, opts.default_jaw, opts.preds_text)
+    else:
+        pr = predictions.read(opts.preds, opts.default_jaw, opts.pred_fmt, opts.jobs)
     by_id, warns = predictions.match(pr, gt, opts.ignore_unknown)
     for w in pr.warnings + warns:
         say(f"warning: {w}")
-    _tick(progress, 2)
     report = scoring.score(
         {s.id: s.grasps for s in gt.samples},
         by_id,
@@ -100,7 +102,6 @@ def score(
     )
     if opts.per_image is not None:
         atomic_write_text(opts.per_image, per_image_csv(report))
-    _tick(progress, 3)
     summary = {
         "images": report.images,
         "correct": report.n_correct,
@@ -131,11 +132,6 @@ def score(
         "per_image": per_image_rows(report),
     }
     return ScoreReport(report, summary)
-
-
-def _tick(progress: Progress, done: int) -> None:
-    if progress is not None:
-        progress(done, 3)
 
 
 def _num(v: float) -> float | None:

@@ -13,7 +13,7 @@ from .. import converters
 from ..converters.base import ReadOptions
 from ..dataset import Dataset
 from ..errors import DataError, UsageError
-from . import as_paths
+from . import Progress, as_paths
 
 
 @dataclass(frozen=True)
@@ -53,10 +53,13 @@ class TrainReport:
         return self.summary
 
 
-def train(opts: TrainOptions, notify: Callable[[str], None] | None = None) -> TrainReport:
+def train(
+    opts: TrainOptions, notify: Callable[[str], None] | None = None, progress: Progress = None
+) -> TrainReport:
     """Train into the run folder ``opts.out``. ``notify(line)``: what was read (said once
-    under torchrun); the training loop reports its epochs on stderr itself."""
-    from ..train.loop import prepare_out
+    under torchrun) and each epoch's row (None: stderr); ``progress(done, total)``: images
+    decoded up front, then the steps of each epoch."""
+    from ..train.loop import prepare_out, stderr
     from ..train.loop import train as run
     from ..train.presets import preset as make_preset
     from ..train.splits import kfold, object_ids
@@ -76,7 +79,8 @@ def train(opts: TrainOptions, notify: Callable[[str], None] | None = None) -> Tr
         tr, va = kfold(ds.samples, opts.split, opts.folds, opts.fold, cfg.seed, objs)
         train_s, val_s = [ds.samples[i] for i in tr], [ds.samples[i] for i in va]
     prepare_out(opts.out, opts.resume, opts.overwrite)
-    return TrainReport(run(train_s, val_s, cfg, opts.out, resume=opts.resume))
+    log = stderr if notify is None else notify
+    return TrainReport(run(train_s, val_s, cfg, opts.out, opts.resume, log=log, progress=progress))
 
 
 def _read(path: Path, fmt: str | None, what: str, read_opts: ReadOptions, notify) -> Dataset:

@@ -35,7 +35,7 @@ from .evaluate import evaluate
 from .loss import total_loss
 from .model import STRIDE, GRCenterNet
 from .presets import TrainConfig
-from .runlog import progress, row_line, write_logs
+from .runlog import row_line, write_logs
 from .targets import TargetConfig
 
 LOSS_KEYS = ("total", "hm", "off", "size", "angle")
@@ -124,14 +124,18 @@ def train(
     resume: bool = False,
     on_eval: Callable[[dict], None] | None = None,
     log: Callable[[str], None] = stderr,
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict:
-    """Train; returns the summary written to log.json (best accuracy, epochs, time)."""
+    """Train; returns the summary written to log.json (best accuracy, epochs, time).
+    ``log(line)``: what is read, each epoch's row; ``progress(done, total)``: images
+    decoded up front, then the steps of each epoch (rank 0 only, as ``log``)."""
     out = Path(out)
     info = dist.setup()
     try:
-        run = _start(
-            train_samples, val_samples, cfg, out, resume, info, log if info.main else _quiet
-        )
+        progress = progress if info.main else None
+        say = log if info.main else _quiet
+        run = _start(train_samples, val_samples, cfg, out, resume, info, say, progress)
+        run.progress = progress
         run.on_eval = on_eval
         run.fit()
         if info.enabled:
@@ -154,6 +158,7 @@ def _start(
     resume: bool,
     info: dist.DistInfo,
     say: Callable[[str], None],
+    progress: Callable[[int, int], None] | None = None,
 ) -> _Run:
     """Check the samples, build the model, optimizer, data and loader (resuming from
     ``out/last.pt`` when ``resume``) and write config.json."""
@@ -185,7 +190,7 @@ def _start(
             model, device_ids=[info.local_rank] if cuda else None
         )
 
-    train_ds, val_ds = _datasets(train_samples, val_samples, cfg, say)
+    train_ds, val_ds = _datasets(train_samples, val_samples, cfg, say, progress)
     sampler: torch.utils.data.DistributedSampler = torch.utils.data.DistributedSampler(
         train_ds, num_replicas=info.world, rank=info.rank, shuffle=True, seed=cfg.seed
     )
@@ -255,6 +260,7 @@ def _datasets(
     val_samples: Sequence[Sample],
     cfg: TrainConfig,
     say: Callable[[str], None],
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[GraspTorchDataset, GraspTorchDataset | None]:
     """The training set (augmented when ``cfg.augment``) and the validation set or None;
     decoded up front when ``cfg.cache``."""
@@ -268,7 +274,8 @@ def _datasets(
     if cfg.cache:
         for name, d in (("training", train_ds), ("validation", val_ds)):
             if d is not None:
-                d.preload(progress(say, f"decoding {name} images"))
+                say(f"decoding {len(d)} {name} images")
+                d.preload(progress)
     else:
         train_ds.cache = False
     return train_ds, val_ds
@@ -297,6 +304,7 @@ class _Run:
     loader: torch.utils.data.DataLoader
     dropped_val: int = 0
     on_eval: Callable[[dict], None] | None = None
+    progress: Callable[[int, int], None] | None = None  # steps of the epoch, rank 0
     t0: float = 0.0  # perf_counter at the run's start (earlier when resumed)
     cpu0: float = 0.0  # this process's CPU seconds at start, for time_clock 'cpu'
     stop: bool = False  # the time limit is reached
@@ -334,6 +342,8 @@ class _Run:
             for k, v in p.items():
                 parts[k] += v
             n_parts += 1
+            if self.progress is not None:
+                self.progress(i + 1, steps)
             if cfg.log_every and (i + 1) % cfg.log_every == 0:
                 rate = (i + 1) * cfg.batch_size / (time.perf_counter() - t_ep)
                 self.say(

@@ -1,13 +1,11 @@
 """The run log: ``log.csv`` and ``log.json`` (one row per epoch and per mid-epoch evaluation)
-and the progress lines printed while training."""
+and the line printed for each."""
 
 from __future__ import annotations
 
 import csv
 import io
 import json
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 from ..outputs import atomic_write_text
@@ -59,16 +57,3 @@ def row_line(row: dict, epochs: int) -> str:
             f" best {100 * row['best_acc']:.1f}%"
         )
     return msg
-
-
-def progress(say: Callable[[str], None], what: str) -> Callable[[int, int], None]:
-    """A progress callback (done, total) that says ``what: i/n`` at most every 10 s and at
-    the end."""
-    t = [time.perf_counter()]
-
-    def show(i: int, n: int) -> None:
-        if i == n or time.perf_counter() - t[0] > 10:
-            say(f"  {what}: {i}/{n}")
-            t[0] = time.perf_counter()
-
-    return show
