@@ -27,6 +27,7 @@ def _umask() -> int:
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     path = Path(path)
+    check_parents(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -97,10 +98,16 @@ def _check_output_path(dst: Path) -> None:
         raise UsageError(f"output {dst} is a dangling symbolic link")
     if dst.exists() and not dst.is_dir():
         raise UsageError(f"output {dst} exists and is not a folder")
-    for up in dst.absolute().parents:
+    check_parents(dst)
+
+
+def check_parents(path: Path) -> None:
+    """UsageError when the nearest existing folder above ``path`` is a file (so its folders
+    cannot be made)."""
+    for up in Path(path).absolute().parents:
         if up.exists():
             if not up.is_dir():
-                raise UsageError(f"output {dst} is under {up}, which is a file")
+                raise UsageError(f"output {path} is under {up}, which is a file")
             break
 
 

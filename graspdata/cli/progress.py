@@ -38,15 +38,16 @@ def _clock(seconds: float) -> str:
     return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
 
 
-def line(label: str, done: int, total: int, elapsed: float) -> str:
-    """``label [#####.....] done/total  pct  ETA``: the ETA assumes the rate so far."""
+def line(label: str, done: int, total: int, elapsed: float, first: int = 0) -> str:
+    """``label [#####.....] done/total  pct  ETA``: ``elapsed`` seconds went on the items
+    after ``first``; the ETA assumes that rate for the rest."""
     frac = min(max(done / total, 0.0), 1.0)
     fill = int(round(frac * _WIDTH))
     text = f"{label} [{'#' * fill}{'.' * (_WIDTH - fill)}] {done}/{total} {100 * frac:3.0f}%"
     if done >= total:
         return f"{text}  {_clock(elapsed)}"
-    if done > 0:
-        return f"{text}  {_clock(elapsed * (total - done) / done)} left"
+    if done > first:
+        return f"{text}  {_clock(elapsed * (total - done) / (done - first))} left"
     return text
 
 
@@ -61,6 +62,7 @@ class Bar:
     def __init__(self, label: str, show: bool, transient: bool = False):
         self.label, self.show, self.transient = label, show, transient
         self._start = 0.0
+        self._first = 0  # ``done`` of the bar's first call, when ``_start`` was taken
         self._drawn_at = 0.0
         self._last = -1
         self._width = 0  # characters of the line on screen, 0 when none
@@ -71,12 +73,12 @@ class Bar:
         now = time.monotonic()
         if done < self._last or self._last < 0:
             self._end()
-            self._start = now
+            self._start, self._first = now, done
         self._last = done
         if done < total and self._width and now - self._drawn_at < _EVERY_S:
             return
         self._drawn_at = now
-        text = line(self.label, done, total, now - self._start)
+        text = line(self.label, done, total, now - self._start, self._first)
         click.echo("\r" + text.ljust(self._width), nl=False, err=True)
         self._width = len(text)
         if done >= total:

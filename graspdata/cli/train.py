@@ -214,7 +214,7 @@ def train(
         overwrite=overwrite,
         read=read_opts,
     )
-    with progress_of("epoch", transient=True) as bar:
+    with progress_of("training", transient=True) as bar:
         rep = run(
             opts, notify=lambda line: bar.echo(line) if verbosity() >= 0 else None, progress=bar
         )

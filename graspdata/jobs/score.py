@@ -13,7 +13,7 @@ from pathlib import Path
 from .. import converters, predictions, scoring
 from ..converters.base import ReadOptions
 from ..errors import UsageError
-from ..outputs import atomic_write_text
+from ..outputs import atomic_write_text, check_parents
 from . import Progress, as_paths
 
 PER_IMAGE_COLUMNS = [
@@ -76,6 +76,8 @@ def score(
     gt_corners = opts.gt_corners or scoring.DEFAULT_GT_CORNERS[opts.iou_mode]
     if opts.per_image is not None and opts.per_image.is_dir():
         raise UsageError(f"`per_image` {opts.per_image} is a folder")
+    if opts.per_image is not None:
+        check_parents(opts.per_image)  # before the reading, not after it
     say(f"reading ground truth {opts.gt} ...")
     gt = converters.read(opts.gt, opts.gt_fmt, opts.read, jobs=opts.jobs, progress=progress)
     if gt.skips:

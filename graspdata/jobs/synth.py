@@ -82,7 +82,6 @@ def synth(opts: SynthOptions, progress: Progress = None) -> SynthReport:
     from ..synth import synth_dataset
 
     out = opts.out
-    out.parent.mkdir(parents=True, exist_ok=True)
     with staged_dir(out, opts.overwrite) as stage:
         tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.images-"))
         try:

@@ -223,7 +223,9 @@ def load_backbone_weights(backbone: Backbone, path: Path) -> None:
     except FileNotFoundError as e:
         raise UsageError(f"{path}: no such backbone weights file") from e
     except Exception as e:  # torch raises many types for a file that is not a checkpoint
-        raise DataError(f"not a torch checkpoint ({type(e).__name__}: {e})", path) from e
+        from .checkpoint import load_failure  # checkpoint imports this module
+
+        raise DataError(f"not a torch checkpoint ({load_failure(e)})", path) from e
     if isinstance(sd, dict) and "state_dict" in sd and isinstance(sd["state_dict"], dict):
         sd = sd["state_dict"]
     if not isinstance(sd, dict) or not all(isinstance(v, torch.Tensor) for v in sd.values()):

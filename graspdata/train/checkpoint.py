@@ -25,6 +25,15 @@ def save_checkpoint(path: Path, ckpt: dict) -> None:
     atomic_write_bytes(Path(path), buf.getvalue())
 
 
+def load_failure(e: Exception) -> str:
+    """Why ``torch.load`` refused a file, in one line (torch's own message runs to ten, and
+    for a file it cannot unpickle advises loading it unsafely)."""
+    why = (str(e).strip().splitlines() or [""])[0]
+    if "weights_only" in why:
+        why = "not written by torch.save, or it holds more than tensors and plain values"
+    return f"{type(e).__name__}: {why[:200]}"
+
+
 def load_checkpoint(path: Path) -> dict:
     path = Path(path)
     if not path.is_file():
@@ -32,7 +41,7 @@ def load_checkpoint(path: Path) -> dict:
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many types for a file that is not a checkpoint
-        raise DataError(f"not a torch checkpoint ({type(e).__name__}: {e})", path) from e
+        raise DataError(f"not a torch checkpoint ({load_failure(e)})", path) from e
     if not isinstance(ckpt, dict) or ckpt.get("format") != CKPT_FORMAT:
         raise DataError(
             f"not a graspdata G-RCenterNet checkpoint (expected format {CKPT_FORMAT!r}; a bare "

@@ -26,7 +26,7 @@ import torch
 
 from ..dataset import Sample
 from ..errors import DataError, UsageError
-from ..outputs import atomic_write_text
+from ..outputs import atomic_write_text, check_parents
 from . import dist
 from .backbones import load_backbone_weights
 from .checkpoint import init_from_checkpoint, resume_run, save_run
@@ -102,6 +102,7 @@ def prepare_out(out: Path, resume: bool, overwrite: bool) -> None:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"output {out} exists and is not a folder")
+    check_parents(out)
     if resume:
         if not (out / "last.pt").is_file():
             raise UsageError(f"`resume`: {out / 'last.pt'} not found")
