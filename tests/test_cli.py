@@ -346,3 +346,26 @@ def test_detect_json(sample_data):
     r = run("detect", sample_data / "jacquard", "--json")
     assert r.exit_code == 0
     assert json.loads(r.stdout) == {"path": str(sample_data / "jacquard"), "format": "jacquard"}
+
+
+@pytest.mark.slow
+def test_train_bar_through_each_epoch_and_the_run_named_at_the_end(
+    sample_data, tmp_path, monkeypatch
+):
+    pytest.importorskip("torch", reason="train needs torch (graspdata[train])")
+    monkeypatch.setenv(P.ENV, "1")
+    args = ["train", sample_data / "cornell", "--preset", "smoke", "--epochs", 1]
+    args += ["--input-size", 64, "--threads", 1]
+    r = run(*args, "--out", tmp_path / "r", "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["epochs"] == 1
+    assert re.search(r"training \[#+\] 3/3 100%", r.stderr), r.stderr  # 9 training images: 3 steps
+    assert "epoch 1/1 step 3" in r.stderr
+    q = tmp_path / "q"
+    r = run(*args, "--out", q, "-q")
+    assert r.exit_code == 0, r.output
+    assert re.fullmatch(
+        rf"run folder {q}: best checkpoint {q}/best\.pt \(val acc \d+\.\d% at epoch 1\), "
+        rf"last {q}/last\.pt",
+        "\n".join(lines(r.output)),
+    ), r.output

@@ -17,6 +17,8 @@ from .common import (
     progress_of,
     read_options,
     say,
+    skip_lines,
+    verbosity,
 )
 
 _FORMATS = click.Choice(list(converters.FORMATS))
@@ -181,6 +183,8 @@ def augment(
     if rep.read_skipped:
         say(f"{rep.read_skipped} records skipped while reading {src}")
     if rep.write_skipped:
-        say(f"{rep.write_skipped} grasps the {rep.to_format} format cannot store")
+        say(f"{rep.write_skipped} grasps the {rep.to_format} format cannot store:")
+        if verbosity() >= 0:
+            click.echo("\n".join(skip_lines(rep.skips)), err=True)
     for note in rep.notes:
         say(f"note: {note}")

@@ -26,9 +26,10 @@ from ..augment.pipeline import Pipeline
 from ..augment.sample import SampleResult, augment_sample
 from ..converters.base import ReadOptions, WriteOptions
 from ..dataset import Dataset, Sample
-from ..errors import UsageError
+from ..errors import Skip, UsageError
 from ..outputs import check_src_dst, staged_dir
 from . import Progress, as_paths
+from .convert import skip_dict
 
 SCRATCH = ".graspdata-augment"
 
@@ -70,12 +71,13 @@ class AugmentReport:
     files: int = 0
     images: int = 0
     write_skipped: int = 0
+    skips: list[Skip] = field(default_factory=list)  # what the writer left out
     notes: list[str] = field(default_factory=list)
     pipeline: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return dict(self.__dict__)
+        return {**self.__dict__, "skips": [skip_dict(s) for s in self.skips]}
 
 
 _WORKER: dict = {}
@@ -199,7 +201,7 @@ def augment_dataset(
     rep.samples_out = len(out)
     rep.files, rep.images = wrep.files, wrep.images
     rep.write_skipped = sum(s.count for s in wrep.skips)
-    rep.notes = [str(s) for s in wrep.skips] + list(wrep.notes)
+    rep.skips, rep.notes = list(wrep.skips), list(wrep.notes)
     secs["total"] = time.perf_counter() - start  # wall time; the others are summed over workers
     rep.seconds = {k: round(v, 3) for k, v in secs.items()}
     return rep
