@@ -91,7 +91,7 @@ _OUTPUT = "graspdata.output"  # click ctx.meta key (shared by the group and its 
 
 def _remember(key: str):
     def store(ctx: click.Context, param: click.Parameter, value) -> None:
-        if value is not None and (value or key == "progress"):  # a flag not given: no say
+        if value is not None and (value or key == "progress"):  # unset: keep the group's
             ctx.meta.setdefault(_OUTPUT, {})[key] = value
 
     return store
@@ -154,17 +154,11 @@ def say(message: str, level: int = 0) -> None:
         click.echo(message, err=True)
 
 
-def progress_bar(label: str, transient: bool = False) -> Bar:
-    """The progress bar of this command (a job's ``progress`` callback); drawn only where
-    :func:`~graspdata.cli.progress.wanted` and not -q."""
-    show = verbosity() >= 0 and wanted(_output().get("progress"))
-    return Bar(label, show, transient)
-
-
 @contextlib.contextmanager
 def progress_of(label: str, transient: bool = False) -> Iterator[Bar]:
-    """:func:`progress_bar` for a block; its line is ended when the block ends."""
-    bar = progress_bar(label, transient)
+    """The command's progress bar (a job's ``progress`` callback) for a block, its line ended
+    when the block ends; drawn only where :func:`~graspdata.cli.progress.wanted` and not -q."""
+    bar = Bar(label, verbosity() >= 0 and wanted(_output().get("progress")), transient)
     try:
         yield bar
     finally:
