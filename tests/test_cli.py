@@ -280,6 +280,7 @@ def test_output_under_a_file_is_one_line_for_every_writer(sample_data, tmp_path)
         ["augment", sd / "cornell", f / "o"],
         ["cornell", "depth", cloud, "--out", f / "o"],
         ["score", sd / "cornell", "--gt", sd / "cornell", "--per-image", f / "x.csv"],
+        ["train", sd / "cornell", "--out", f / "run", "--preset", "smoke"],
     ):
         r = run(*args)
         _one_error_line(r, str(f), "which is a file")

@@ -13,6 +13,7 @@ from .. import converters
 from ..converters.base import ReadOptions
 from ..dataset import Dataset
 from ..errors import DataError, UsageError
+from ..outputs import check_parents
 from . import Progress, as_paths
 
 
@@ -59,6 +60,7 @@ def train(
     """Train into the run folder ``opts.out``. ``notify(line)``: what was read (said once
     under torchrun) and each epoch's row (None: stderr); ``progress(done, total)``: images
     decoded up front, then the steps of each epoch."""
+    check_parents(opts.out)  # before torch and the reading, not after them
     from ..train.loop import prepare_out, stderr
     from ..train.loop import train as run
     from ..train.presets import preset as make_preset
