@@ -145,7 +145,7 @@ def test_a_bad_line_is_skipped_with_its_reason_and_line(hand, line, why):
 def test_strict_fails_and_not_utf8_is_one_error(hand, tmp_path):
     f = hand / "labelTxt/P0001.txt"
     f.write_text(f.read_text() + "1 2 3\n")
-    code, out = run_cli("convert", hand, tmp_path / "o", "--to", "cornell", "--strict")
+    code, out = run_cli("convert", hand, tmp_path / "o", "--to", "cornell", "--strict", "-v")
     assert code == 1 and "P0001.txt:6: 3 values" in out and not (tmp_path / "o").exists()
     f.write_bytes(f.read_bytes() + b"\xff\n")
     code, out = run_cli("convert", hand, tmp_path / "o", "--to", "cornell")

@@ -244,7 +244,7 @@ def test_a_bad_line_is_skipped_with_its_reason_and_line(hand, line, why):
 def test_strict_fails_on_a_bad_line(hand, tmp_path):
     with open(hand / "labels/train/a.txt", "a") as f:
         f.write("0 0.1 0.2 0.4 0.2 0.4 0.4 0.1\n")
-    code, out = run_cli("convert", hand, tmp_path / "out", "--to", "cornell", "--strict")
+    code, out = run_cli("convert", hand, tmp_path / "out", "--to", "cornell", "--strict", "-v")
     assert code == 1 and "a.txt:3: 8 values" in out and not (tmp_path / "out").exists()
 
 

@@ -9,7 +9,15 @@ import click
 from .. import converters, scoring
 from ..converters.base import ReadOptions
 from ..iou import IOU_MODES
-from .common import echo_json, echo_progress, handle_errors, jobs_option, json_option, read_options
+from .common import (
+    echo_json,
+    handle_errors,
+    jobs_option,
+    json_option,
+    progress_of,
+    read_options,
+    say,
+)
 from .score import _top_k
 
 
@@ -62,7 +70,6 @@ from .score import _top_k
 @click.option("--iou-mode", type=click.Choice(IOU_MODES), default="exact", show_default=True)
 @click.option("--default-jaw", type=click.FloatRange(0, min_open=True), metavar="RATIO")
 @click.option("--ignore-unknown", is_flag=True, help="As for score.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress lines.")
 @read_options
 @jobs_option
 @json_option
@@ -80,7 +87,6 @@ def report(
     iou_mode: str,
     default_jaw: float | None,
     ignore_unknown: bool,
-    quiet: bool,
     read_opts: ReadOptions,
     jobs: int,
     as_json: bool,
@@ -110,17 +116,14 @@ def report(
             jobs=jobs,
         )
     opts = ReportOptions(data, out, src_fmt, read_opts, so, max_images, jobs=jobs)
-    rep = run(
-        opts,
-        echo_progress("thumbnails {done}/{total}", 10, quiet or as_json),
-        lambda line: click.echo(line, err=True),
-    )
+    with progress_of("thumbnails") as bar:
+        rep = run(opts, bar, say)
     if as_json:
         echo_json(rep.to_dict())
         return
     d = rep.to_dict()
     for line in d["notes"]:
-        click.echo(f"note: {line}", err=True)
+        say(f"note: {line}")
     click.echo(
         f"wrote {out} ({d['bytes'] / 1e6:.2f} MB): {d['samples']} samples, "
         f"{d['problems']['total']} problems, {d['gallery']['shown']} in the gallery"

@@ -15,7 +15,7 @@ from ..converters.base import ReadOptions
 from ..converters.imageinfo import image_size
 from ..dataset import Dataset
 from ..errors import UsageError
-from ..outputs import atomic_write_text
+from ..outputs import atomic_write_text, check_parents
 from . import Progress, as_paths
 
 
@@ -25,7 +25,9 @@ class ScoreOptions:
     "json", "maps" or a format; None: json for a .json file, maps for a .npz file, else
     detected); maps give ``top_k`` grasps each (all their peaks for None). ``top_k`` None:
     any prediction may be the correct one. ``gt_corners`` None: the default of ``iou_mode``.
-    ``per_image``: also write the per-image CSV there. The rest: :func:`graspdata.scoring.score`."""
+    ``per_image``: also write the per-image CSV there. ``preds_text``: the predictions JSON
+    itself, already read (``preds`` then only names it). The rest:
+    :func:`graspdata.scoring.score`."""
 
     preds: Path
     gt: Path
@@ -41,6 +43,7 @@ class ScoreOptions:
     per_image: Path | None = None
     read: ReadOptions = field(default_factory=ReadOptions)
     jobs: int = 1
+    preds_text: str | None = None
 
     def __post_init__(self) -> None:
         as_paths(self, "preds", "gt", "per_image")
@@ -66,36 +69,39 @@ def score(
     gt_data: Dataset | None = None,
 ) -> ScoreReport:
     """Read both sides, match predictions to samples, score. ``notify(line)``: what is being
-    read and each warning, as it happens. ``progress``: (1, 3) ground truth read, (2, 3)
-    predictions read, (3, 3) scored. ``gt_data``: the ground truth already read (from
-    ``opts.gt`` with ``opts.read``), not read again."""
+    read and each warning, as it happens. ``progress(done, total)``: ground-truth files read.
+    ``gt_data``: the ground truth already read (from ``opts.gt`` with ``opts.read``), not read
+    again."""
     say = notify or (lambda line: None)
     gt_corners = opts.gt_corners or scoring.DEFAULT_GT_CORNERS[opts.iou_mode]
     if opts.per_image is not None and opts.per_image.is_dir():
         raise UsageError(f"`per_image` {opts.per_image} is a folder")
+    if opts.per_image is not None:
+        check_parents(opts.per_image)  # before the reading, not after it
     gt = gt_data
     if gt is None:
         say(f"reading ground truth {opts.gt} ...")
-        gt = converters.read(opts.gt, opts.gt_fmt, opts.read, jobs=opts.jobs)
+        gt = converters.read(opts.gt, opts.gt_fmt, opts.read, jobs=opts.jobs, progress=progress)
     if gt.skips:
         say(
             f"warning: ground truth: {len(gt.skips)} records skipped "
             f"({gt.n_skipped} grasps), first: {gt.skips[0]}"
         )
-    _tick(progress, 1)
     say(f"reading predictions {opts.preds} ...")
-    pr = predictions.read(
-        opts.preds,
-        opts.default_jaw,
-        opts.pred_fmt,
-        opts.jobs,
-        opts.top_k,
-        _with_sizes(opts.read, gt),
-    )
+    if opts.preds_text is not None:
+        pr = predictions.read_json(opts.preds, opts.default_jaw, opts.preds_text)
+    else:
+        pr = predictions.read(
+            opts.preds,
+            opts.default_jaw,
+            opts.pred_fmt,
+            opts.jobs,
+            opts.top_k,
+            _with_sizes(opts.read, gt),
+        )
     by_id, warns = predictions.match(pr, gt, opts.ignore_unknown)
     for w in pr.warnings + warns:
         say(f"warning: {w}")
-    _tick(progress, 2)
     report = scoring.score(
         {s.id: s.grasps for s in gt.samples},
         by_id,
@@ -107,7 +113,6 @@ def score(
     )
     if opts.per_image is not None:
         atomic_write_text(opts.per_image, per_image_csv(report))
-    _tick(progress, 3)
     summary = {
         "images": report.images,
         "correct": report.n_correct,
@@ -151,11 +156,6 @@ def _with_sizes(ro: ReadOptions, gt: Dataset) -> ReadOptions:
             if s.image is not None:
                 sizes.setdefault(Path(s.image).stem, size)
     return replace(ro, image_sizes={**sizes, **(ro.image_sizes or {})})
-
-
-def _tick(progress: Progress, done: int) -> None:
-    if progress is not None:
-        progress(done, 3)
 
 
 def _num(v: float) -> float | None:
