@@ -20,9 +20,9 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 #: The extensions of depth images, in the order a search tries them (float32 TIFF first).
 DEPTH_EXTS = (".tiff", ".tif", ".png")
 
-#: Encoder defaults: fast lossless PNG (zlib level 1), high-quality JPEG. TIFF is always
-#: written uncompressed (what GG-CNN-style loaders read without extra codecs); WebP without a
-#: quality is lossless.
+#: Encoder defaults: fast lossless PNG (zlib level 1, run-length matches), high-quality JPEG.
+#: TIFF is always written uncompressed (what GG-CNN-style loaders read without extra codecs);
+#: WebP without a quality is lossless.
 PNG_LEVEL = 1
 JPEG_QUALITY = 95
 
@@ -154,13 +154,19 @@ def encode_image(
     elif colour and arr.ndim == 3 and arr.shape[2] == 4:
         arr = cv2.cvtColor(arr, cv2.COLOR_RGBA2BGRA)
     if suffix == ".png":
-        # One fixed filter (UP) instead of libpng's per-row choice: measured 27 ms against
-        # 54 ms (OpenCV's default) for a 640×480 photo, and smaller, at every level.
+        # One fixed filter (AVG) instead of libpng's per-row choice and, at level 1, zlib's
+        # run-length strategy (levels 2-9 search longer matches): measured
+        # (bench/bench_augment.py --only encoders) 22 ms and 357 KiB for a 640×480 Cornell
+        # photo at level 1, against 24 ms / 470 KiB with the UP filter and 38 ms / 444 KiB
+        # with OpenCV's own filter choice.
+        lvl = PNG_LEVEL if level is None else int(level)
         params = [
             cv2.IMWRITE_PNG_COMPRESSION,
-            PNG_LEVEL if level is None else int(level),
+            lvl,
             cv2.IMWRITE_PNG_FILTER,
-            cv2.IMWRITE_PNG_FILTER_UP,
+            cv2.IMWRITE_PNG_FILTER_AVG,
+            cv2.IMWRITE_PNG_STRATEGY,
+            cv2.IMWRITE_PNG_STRATEGY_RLE if lvl == 1 else cv2.IMWRITE_PNG_STRATEGY_DEFAULT,
         ]
     elif suffix in (".jpg", ".jpeg"):
         params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY if quality is None else int(quality)]

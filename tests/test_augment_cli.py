@@ -114,6 +114,54 @@ def test_text_report_and_progress(tmp_path):
     assert "augmenting" in r.stderr
 
 
+def _pixels(dst: Path) -> dict[str, np.ndarray]:
+    """Every output image of a CSV output, decoded, by sample id."""
+    return {s.id: cv2.imread(str(s.image), cv2.IMREAD_UNCHANGED) for s in converters.read(dst)}
+
+
+def test_image_formats_and_png_level(tmp_path):
+    """Lossless encodings (PNG at any level, WebP without a quality) give the same pixels as
+    the default run; JPEG gives .jpg files close to them; the report's bytes are the files'."""
+    src = small_csv(tmp_path / "src", size=(96, 64))
+    base = ("--copies", 2, "--seed", 3, "--json")
+    runs = {
+        "default": (),
+        "level0": ("--png-level", 0),
+        "level9": ("--png-level", 9),
+        "webp": ("--image-format", "webp"),
+        "jpg": ("--image-format", "jpg", "--quality", 90),
+    }
+    reps, pix = {}, {}
+    for name, extra in runs.items():
+        r = run(src, tmp_path / name, *base, *extra)
+        assert r.exit_code == 0, r.output
+        reps[name] = json.loads(r.stdout)
+        pix[name] = _pixels(tmp_path / name)
+        files = list((tmp_path / name / "images").rglob("*.*"))
+        assert reps[name]["image_bytes"] == sum(f.stat().st_size for f in files)
+        suffix = {"webp": ".webp", "jpg": ".jpg"}.get(name, ".png")
+        assert {f.suffix for f in files} == {suffix}
+    for name in ("level0", "level9", "webp"):
+        assert pix[name].keys() == pix["default"].keys()
+        for k, ref in pix["default"].items():
+            np.testing.assert_array_equal(pix[name][k], ref)
+    # 4 images cropped to 64×64×3: zlib level 0 stores the rows; level 1 packs (black borders)
+    assert reps["level0"]["image_bytes"] > 4 * 64 * 64 * 3 > reps["default"]["image_bytes"]
+    for k, ref in pix["default"].items():
+        assert pix["jpg"][k].shape == ref.shape
+        diff = np.abs(pix["jpg"][k].astype(int) - ref).mean()
+        assert 0 < diff < np.abs(ref[::-1].astype(int) - ref).mean()  # lossy, yet this picture
+    assert reps["jpg"]["encoding"] == {"suffix": ".jpg", "quality": 90}
+
+
+def test_image_format_a_format_cannot_store(jacquard3, tmp_path):
+    r = run(jacquard3, tmp_path / "out", "--image-format", "jpg")
+    assert r.exit_code == 2
+    assert "'jacquard' format stores .png images only" in r.output
+    assert no_leftovers(tmp_path / "out")
+    assert run(jacquard3, tmp_path / "o2", "--png-level", 10).exit_code == 2  # 0–9
+
+
 # -- determinism --------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_same_seed_identical_files_whatever_jobs(jacquard3, tmp_path):

@@ -16,6 +16,8 @@ from .seeding import sample_seed
 
 #: meta keys that name the source's files; stale for an augmented copy, so not carried.
 STALE_META = ("path", "filename", "positives", "negatives")
+#: The image formats augmented copies can be written in.
+SUFFIXES = (".png", ".jpg", ".webp")
 
 
 @dataclass
@@ -27,6 +29,28 @@ class SampleResult:
     decode_s: float = 0.0
     augment_s: float = 0.0
     encode_s: float = 0.0
+    cpu_s: float = 0.0  # this process's CPU time for the sample (time.process_time)
+    image_bytes: int = 0  # the encoded images (not depth or masks)
+
+
+@dataclass(frozen=True)
+class Encoding:
+    """How augmented images are encoded: ``suffix`` ".png", ".jpg", ".webp" (None: the
+    source image's own), PNG zlib ``level`` and JPEG / WebP ``quality`` (None:
+    :func:`graspdata.imageio.encode_image`'s defaults; WebP without a quality is lossless).
+    Depth and masks always keep their source's lossless format."""
+
+    suffix: str | None = None
+    level: int | None = None
+    quality: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.suffix is not None and self.suffix not in SUFFIXES:
+            raise UsageError(f"image format {self.suffix!r}: expected one of {SUFFIXES}")
+        if self.level is not None and not 0 <= self.level <= 9:
+            raise UsageError(f"PNG level {self.level} must be in 0–9")
+        if self.quality is not None and not 1 <= self.quality <= 100:
+            raise UsageError(f"quality {self.quality} must be in 1–100")
 
 
 def _size_error(s: Sample, what: str, got: tuple[int, int], want: tuple[int, int], path) -> None:
@@ -45,11 +69,20 @@ def _carry_meta(meta: dict) -> dict:
 
 
 def augment_sample(
-    aug: GraspAugmenter, s: Sample, copies: int, seed: int, scratch: Path, folder: str = "images"
+    aug: GraspAugmenter,
+    s: Sample,
+    copies: int,
+    seed: int,
+    scratch: Path,
+    folder: str = "images",
+    encoding: Encoding | None = None,
 ) -> SampleResult:
     """Decode ``s`` once, make ``copies`` augmented copies, write their images under
-    ``scratch`` and return the new samples (ids ``<id>_aug<k>``) pointing at them. ``folder``:
-    the name of the images' folder (the output folder's name)."""
+    ``scratch`` (encoded as ``encoding`` says) and return the new samples (ids
+    ``<id>_aug<k>``) pointing at them. ``folder``: the name of the images' folder (the output
+    folder's name)."""
+    enc = encoding or Encoding()
+    cpu0 = time.process_time()
     t0 = time.perf_counter()
     if s.image is None:
         raise DataError(f"sample {s.id!r} has no image to augment", s.annotation)
@@ -64,7 +97,7 @@ def augment_sample(
             _size_error(s, what, (arr.shape[1], arr.shape[0]), (w, h), path)
     t1 = time.perf_counter()
     res = SampleResult([], len(s.grasps) * copies, 0, 0, decode_s=t1 - t0)
-    suffix = Path(s.image).suffix.lower() or ".png"
+    suffix = enc.suffix or Path(s.image).suffix.lower() or ".png"
     for k in range(copies):
         ta = time.perf_counter()
         r = aug(image, s.grasps, depth, seed=sample_seed(seed, s.id, k), mask=mask)
@@ -78,7 +111,9 @@ def augment_sample(
         # images/<DST name>/...: a writer that records the image's folder (XML <folder>)
         # then names DST, where the image ends up, not this scratch folder.
         img_path = safe_join(scratch, f"images/{folder}/{new_id}{suffix}")
-        _write(img_path, encode_image(r.image, suffix))
+        data = encode_image(r.image, suffix, level=enc.level, quality=enc.quality)
+        _write(img_path, data)
+        res.image_bytes += len(data)
         depth_path = mask_path = None
         if r.depth is not None and s.depth is not None:
             depth_path = safe_join(scratch, f"depth/{new_id}{Path(s.depth).suffix.lower()}")
@@ -103,6 +138,7 @@ def augment_sample(
         )
         res.grasps_out += len(r.grasps)
         res.dropped += r.dropped
+    res.cpu_s = time.process_time() - cpu0
     return res
 
 

@@ -107,6 +107,22 @@ def _crop(value: str | None) -> tuple[int, int] | None:
     type=click.FloatRange(0, 1),
     help="Default pipeline: probability of a horizontal flip [default: 0, as in the paper].",
 )
+@click.option(
+    "--image-format",
+    type=click.Choice(["png", "jpg", "webp"]),
+    help="Encode the new images as this [default: each source image's own]. png and webp "
+    "are lossless; jpg, and webp with --quality, are lossy. Depth and masks keep theirs.",
+)
+@click.option(
+    "--png-level",
+    type=click.IntRange(0, 9),
+    help="PNG zlib level: 0 stores (fastest, largest), 9 packs most [default: 1].",
+)
+@click.option(
+    "--quality",
+    type=click.IntRange(1, 100),
+    help="JPEG quality [default: 95]; WebP: lossy at this quality [default: lossless].",
+)
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty DST.")
 @click.option(
     "--progress/--no-progress",
@@ -125,6 +141,9 @@ def augment(
     src_fmt: str | None,
     dst_fmt: str | None,
     pipeline_file: Path | None,
+    image_format: str | None,
+    png_level: int | None,
+    quality: int | None,
     overwrite: bool,
     progress: bool | None,
     jobs: int,
@@ -142,6 +161,7 @@ def augment(
     """
     from ..augment import DefaultPipeline, load_pipeline
     from ..augment.pipeline import Pipeline
+    from ..augment.sample import Encoding
     from ..jobs.augment import AugmentOptions
     from ..jobs.augment import augment as run
 
@@ -166,6 +186,7 @@ def augment(
         read=read_opts,
         jobs=jobs,
         overwrite=overwrite,
+        encoding=Encoding(image_format and f".{image_format}", png_level, quality),
     )
     bar = _Bar(sys.stderr.isatty() if progress is None else progress)
     try:
@@ -181,6 +202,11 @@ def augment(
         f"({rep.to_format}) in {dst}: {rep.grasps_out} grasps, {rep.dropped} dropped "
         "(centre left the image)"
     )
+    if rep.samples_out:
+        click.echo(
+            f"{rep.image_bytes / rep.samples_out / 1024:.0f} KiB per image; "
+            f"{rep.samples_out / rep.seconds['total']:.0f} samples/s"
+        )
     if rep.read_skipped:
         click.echo(f"{rep.read_skipped} records skipped while reading {src}")
     if rep.write_skipped:

@@ -51,6 +51,7 @@ HOLDS_MASKS = True
 HOLDS_EMPTY = False
 ANGLE_UNIT = "deg"
 DATA: tuple[str, ...] = ()
+IMAGE_SUFFIX = ".png"  # the one image format written (<id>_RGB.png); others are re-encoded
 SUFFIX = "_grasps.txt"
 DEPTH_SUFFIXES = ("_perfect_depth.tiff", "_stereo_depth.tiff")
 # Kept corners further than this (px) from their first-edge rectangle are "not a rectangle".

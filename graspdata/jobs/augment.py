@@ -23,7 +23,7 @@ from .. import converters, workers
 # albumentations, loaded quietly by graspdata.augment: once, in the fork server too
 from ..augment.augmenter import GraspAugmenter
 from ..augment.pipeline import Pipeline
-from ..augment.sample import SampleResult, augment_sample
+from ..augment.sample import Encoding, SampleResult, augment_sample
 from ..converters.base import ReadOptions, WriteOptions
 from ..dataset import Dataset, Sample
 from ..errors import UsageError
@@ -37,7 +37,7 @@ SCRATCH = ".graspdata-augment"
 class AugmentOptions:
     """``copies`` of every sample of ``src`` through ``pipeline``, into ``dst`` as ``dst_fmt``
     (None: the source's format); copy k of sample ``id`` is drawn from (``seed``, id, k).
-    ``jobs``: worker processes (reading too)."""
+    ``encoding``: how the new images are encoded. ``jobs``: worker processes (reading too)."""
 
     src: Path
     dst: Path
@@ -49,6 +49,7 @@ class AugmentOptions:
     read: ReadOptions = field(default_factory=ReadOptions)
     jobs: int = 1
     overwrite: bool = False
+    encoding: Encoding = field(default_factory=Encoding)
 
     def __post_init__(self) -> None:
         as_paths(self, "src", "dst")
@@ -69,6 +70,8 @@ class AugmentReport:
     read_skipped: int = 0
     files: int = 0
     images: int = 0
+    image_bytes: int = 0  # the augmented images as encoded (depth and masks not counted)
+    encoding: dict = field(default_factory=dict)
     write_skipped: int = 0
     notes: list[str] = field(default_factory=list)
     pipeline: dict = field(default_factory=dict)
@@ -114,13 +117,19 @@ def start_workers_early(jobs: int) -> None:
         forkserver.ensure_running()
 
 
-def _check_writer(fmt: str) -> None:
+def _check_writer(fmt: str, encoding: Encoding) -> None:
     try:
         mod = converters.get(fmt)
     except ImportError as e:
         raise UsageError(f"the {fmt!r} format cannot be written here ({e})") from None
     if not hasattr(mod, "write"):
         raise UsageError(f"the {fmt!r} format has no writer")
+    only = getattr(mod, "IMAGE_SUFFIX", None)
+    if encoding.suffix is not None and only is not None and encoding.suffix != only:
+        raise UsageError(
+            f"the {fmt!r} format stores {only} images only ({encoding.suffix} images would be "
+            "re-encoded)"
+        )
 
 
 def augment(opts: AugmentOptions, progress: Progress = None) -> AugmentReport:
@@ -139,6 +148,7 @@ def augment(opts: AugmentOptions, progress: Progress = None) -> AugmentReport:
         opts.overwrite,
         str(opts.src),
         progress,
+        opts.encoding,
     )
 
 
@@ -153,11 +163,14 @@ def augment_dataset(
     overwrite: bool = False,
     source: str = "",
     progress: Progress = None,
+    encoding: Encoding | None = None,
 ) -> AugmentReport:
     """Write ``copies`` augmented copies of every sample of ``ds`` into ``dst`` in format
-    ``to_format`` (default: the dataset's own). ``progress(done, total)`` in samples, from
-    (0, total) on. Raises before writing anything for bad options; on any error DST is
-    untouched."""
+    ``to_format`` (default: the dataset's own), images encoded as ``encoding`` says.
+    ``progress(done, total)`` in samples, from (0, total) on. Raises before writing anything
+    for bad options; on any error DST is untouched. ``seconds["cpu"]``: the CPU time of the
+    work on samples, summed over the workers."""
+    encoding = encoding or Encoding()
     if copies < 1:
         raise UsageError(f"copies must be at least 1, got {copies}")
     if seed < 0:
@@ -165,24 +178,26 @@ def augment_dataset(
     fmt = to_format or ds.format
     if not fmt:
         raise UsageError("no target format given and the source format is unknown")
-    _check_writer(fmt)
+    _check_writer(fmt, encoding)
     rep = AugmentReport(source, ds.format, fmt, copies, seed, pipeline=pipeline.describe())
+    rep.encoding = {k: v for k, v in vars(encoding).items() if v is not None}
     rep.samples_in = len(ds)
     rep.read_skipped = ds.n_skipped
-    secs = {"decode": 0.0, "augment": 0.0, "encode": 0.0, "write": 0.0}
+    secs = {"decode": 0.0, "augment": 0.0, "encode": 0.0, "write": 0.0, "cpu": 0.0}
     start = time.perf_counter()
     out: list[Sample] = []
     with staged_dir(Path(dst), overwrite=overwrite) as stage:
         scratch = stage / SCRATCH
         name = Path(dst).resolve().name or "images"
-        tasks = [(s, copies, seed, scratch, name) for s in ds.samples]
+        tasks = [(s, copies, seed, scratch, name, encoding) for s in ds.samples]
         if progress is not None:
             progress(0, len(tasks))
         if jobs > 1 and len(tasks) > 1:
             with workers.pool(
                 min(jobs, len(tasks)), _init_worker, (pipeline,), mp_context=_mp_context()
             ) as ex:
-                chunk = max(1, min(8, len(tasks) // (8 * jobs)))
+                # small chunks: a worker left with the last big one idles the others
+                chunk = max(1, min(8, len(tasks) // (32 * jobs)))
                 results = ex.map(_worker_task, tasks, chunksize=chunk)
                 _collect(results, rep, secs, out, progress)
         else:
@@ -214,5 +229,7 @@ def _collect(results, rep: AugmentReport, secs: dict, out: list, progress: Progr
         secs["decode"] += r.decode_s
         secs["augment"] += r.augment_s
         secs["encode"] += r.encode_s
+        secs["cpu"] += r.cpu_s
+        rep.image_bytes += r.image_bytes
         if progress is not None:
             progress(done, rep.samples_in)
