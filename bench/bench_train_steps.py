@@ -1,0 +1,222 @@
+"""Where a training step's time goes, in the synthetic benchmark's setting (ResNet18 /
+eca-cbam / gsconv / sincos from scratch, 256 px, batch 16, CPU, no augmentation, a
+validation on 200 held-out scenes every 25 steps, checkpoints at each validation).
+
+The real loop (:mod:`graspdata.train.loop`) runs one epoch on ``--train`` ``graspdata synth``
+scenes (16 a step) and validates on ``--val`` with its parts timed from outside (wall and
+process CPU time): the data loader's batches (decode cache, targets, collate), the model's
+forward (hooks), the rest of the step (loss, backward, Adam), validation (per image),
+checkpoints and logs (per save). From these it prints, for the benchmark's cycle (25 steps,
+one validation on 200 images, one checkpoint), steps per minute and the share spent outside
+forward and backward, for each variant beside the baseline (the loop as it is) measured in
+the same run:
+
+- ``channels-last``: the model and its input in channels-last memory format on CPU;
+- ``workers=1``: one DataLoader worker process preparing batches beside the step;
+- ``threads=N``: torch intra-op threads (default: torch's, one per core);
+- ``compile``: ``torch.compile`` of the model (the first steps pay the compilation).
+
+    python bench/bench_train_steps.py [--variants baseline,channels-last,workers=1]
+        [--train 400] [--val 200] [--quick]
+
+Prints figures; asserts nothing. On a shared machine wall time follows the load: the CPU
+columns, and variants compared within one run, are what to read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import torch
+
+from graspdata.synth import synth_dataset
+from graspdata.train import dist, loop
+from graspdata.train.presets import preset
+
+PARTS = ("data", "forward", "loss+backward+Adam", "validation", "checkpoints+logs")
+
+
+class Clock:
+    """Wall and CPU seconds and calls per part."""
+
+    def __init__(self) -> None:
+        self.wall: dict[str, float] = defaultdict(float)
+        self.cpu: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
+
+    def add(self, part: str, w0: float, c0: float) -> None:
+        self.wall[part] += time.perf_counter() - w0
+        self.cpu[part] += time.process_time() - c0
+
+    def wrap(self, fn, part: str):
+        def timed(*a, **kw):
+            self.calls[part] += 1
+            w0, c0 = time.perf_counter(), time.process_time()
+            try:
+                return fn(*a, **kw)
+            finally:
+                self.add(part, w0, c0)
+
+        return timed
+
+
+class TimedLoader:
+    """A DataLoader whose ``__next__`` is timed as ``data``."""
+
+    def __init__(self, loader, clock: Clock):
+        self.loader, self.clock = loader, clock
+
+    def __len__(self) -> int:
+        return len(self.loader)
+
+    def __iter__(self):
+        it = iter(self.loader)
+        while True:
+            w0, c0 = time.perf_counter(), time.process_time()
+            try:
+                batch = next(it)
+            except StopIteration:
+                return
+            finally:
+                self.clock.add("data", w0, c0)
+            yield batch
+
+
+def time_forward(model: torch.nn.Module, clock: Clock) -> None:
+    """Time the model's forward calls as ``forward`` (outside validation)."""
+    start: list[tuple[float, float]] = []
+
+    def pre(_m, _x):
+        if model.training:
+            start.append((time.perf_counter(), time.process_time()))
+
+    def post(_m, _x, _y):
+        if model.training and start:
+            clock.add("forward", *start.pop())
+
+    model.register_forward_pre_hook(pre)
+    model.register_forward_hook(post)
+
+
+def profile(train_s, val_s, variant: str, epochs: int, work: Path) -> dict:
+    """One run of the loop in ``variant``; its parts' wall and CPU seconds."""
+    kw: dict = {}
+    if variant.startswith("workers="):
+        kw["workers"] = int(variant.split("=")[1])
+    if variant.startswith("threads="):
+        kw["threads"] = int(variant.split("=")[1])
+    cfg = preset(
+        "synthetic",
+        batch_size=16,
+        epochs=epochs,
+        val_every_steps=25,
+        log_every=0,
+        augment=False,
+        **kw,
+    )
+    threads = torch.get_num_threads()
+    info = dist.setup()
+    run = loop._start(train_s, val_s, cfg, work / variant, False, info, lambda m: None)
+    clock = Clock()
+    if variant == "channels-last":
+        run.model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        step = run.step
+
+        def cl_step(batch, where):
+            batch["image"] = batch["image"].contiguous(memory_format=torch.channels_last)
+            return step(batch, where)
+
+        run.step = cl_step  # type: ignore[method-assign]
+    if variant == "compile":
+        run.net = torch.compile(run.model)  # type: ignore[assignment]
+    run.loader = TimedLoader(run.loader, clock)  # type: ignore[assignment]
+    time_forward(run.model, clock)
+    inner = run.step
+    run.step = clock.wrap(inner, "step")  # type: ignore[method-assign]
+    run.row = clock.wrap(run.row, "validation")  # type: ignore[method-assign]
+    run.save = clock.wrap(run.save, "checkpoints+logs")  # type: ignore[method-assign]
+    w0, c0 = time.perf_counter(), time.process_time()
+    run.fit()
+    total_w, total_c = time.perf_counter() - w0, time.process_time() - c0
+    torch.set_num_threads(threads)
+    for d in (clock.wall, clock.cpu):
+        d["loss+backward+Adam"] = d.pop("step") - d["forward"]
+    return {
+        "steps": run.state.step,
+        "wall": dict(clock.wall, total=total_w),
+        "cpu": dict(clock.cpu, total=total_c),
+        "validations": clock.calls["validation"],
+        "saves": clock.calls["checkpoints+logs"],
+        "val_images": len(val_s),
+    }
+
+
+def cycle(r: dict, clock: str, steps: int, val_images: int) -> dict:
+    """Seconds of the benchmark's cycle (``steps`` steps, one validation on ``val_images``
+    images, one checkpoint) from a run's per-step, per-image and per-save costs."""
+    t, n = r[clock], r["steps"]
+    per_step = {p: t.get(p, 0.0) / n for p in ("data", "forward", "loss+backward+Adam")}
+    other = (t["total"] - sum(t.get(p, 0.0) for p in PARTS)) / n
+    per_image = t["validation"] / (r["validations"] * r["val_images"])
+    out = {p: steps * v for p, v in per_step.items()}
+    out["other"] = steps * other
+    out["validation"] = val_images * per_image
+    out["checkpoints+logs"] = t["checkpoints+logs"] / r["saves"]
+    out["total"] = sum(out.values())
+    return out
+
+
+def report(name: str, r: dict, base: dict | None, steps: int, val_images: int) -> None:
+    """Steps per minute and the outside share of the benchmark's cycle, wall and CPU."""
+    print(f"  {name}:")
+    for clock in ("wall", "cpu"):
+        c = cycle(r, clock, steps, val_images)
+        inside = c["forward"] + c["loss+backward+Adam"]
+        line = (
+            f"    {clock:4s}: {60 * steps / c['total']:5.1f} steps/min; outside forward and "
+            f"backward {1 - inside / c['total']:5.1%} of a cycle"
+        )
+        if base is not None:
+            b = cycle(base, clock, steps, val_images)
+            line += f" (baseline {60 * steps / b['total']:.1f} steps/min)"
+        print(line)
+        print("          " + ", ".join(f"{p} {v:.1f} s" for p, v in c.items() if p != "total"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", default="baseline,channels-last,workers=1")
+    ap.add_argument("--train", type=int, default=400, help="training scenes (16 a step)")
+    ap.add_argument("--val", type=int, default=200, help="held-out scenes")
+    ap.add_argument("--quick", action="store_true", help="tiny: checks that it runs")
+    args = ap.parse_args()
+    n_train, n_val = (32, 16) if args.quick else (args.train, args.val)
+    epochs = 1
+    print(
+        f"# bench_train_steps — {os.cpu_count()} cores (shared), torch {torch.__version__}, "
+        f"{torch.get_num_threads()} threads; load {os.getloadavg()[0]:.1f}"
+    )
+    with tempfile.TemporaryDirectory(prefix="bench_train_steps.") as tmp:
+        work = Path(tmp)
+        tr = synth_dataset(work / "train", n_train, seed=0, size=(256, 256))
+        va = synth_dataset(work / "val", n_val, seed=1, size=(256, 256))
+        print(
+            f"{n_train} train / {n_val} held-out synth scenes, 256 px, batch 16, "
+            f"{-(-n_train // 16)} steps, validation every 25 steps and at the end; figures for"
+            " the benchmark's cycle: 25 steps, a validation on 200 images, a checkpoint"
+        )
+        base = None
+        for v in args.variants.split(","):
+            r = profile(tr.samples, va.samples, v, epochs, work)
+            report(v, r, base, 25, 200)
+            base = base or r
+    print(f"# load at the end {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
