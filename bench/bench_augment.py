@@ -170,7 +170,8 @@ def end_to_end(repo: Path, src: Path, dst: Path, copies: int, jobs: int, extra=(
     _reap()
     cpu = _children_cpu()
     t = time.perf_counter()
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
+    # cwd: `python -m` puts the working folder first on sys.path, before PYTHONPATH
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env, cwd=repo)
     wall = time.perf_counter() - t
     _reap()
     cpu = _children_cpu() - cpu

@@ -17,7 +17,7 @@ torch = pytest.importorskip("torch")
 
 from conftest import run_cli, with_depth  # noqa: E402
 
-RUN_FILES = {"best.pt", "config.json", "last.pt", "log.csv", "log.json"}
+RUN_FILES = {"best.pt", "config.json", "last.pt", "log.csv", "log.json", "curves.png", "val_images"}
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,12 @@ EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
 
 
 # Optional dependencies: the extra of pyproject.toml that installs each.
-_EXTRAS = {"torch": "train", "onnx": "onnx", "onnxruntime": "onnx"}
+_EXTRAS = {
+    "torch": "train",
+    "onnx": "onnx",
+    "onnxruntime": "onnx",
+    "tensorboard": "tensorboard",
+}
 
 
 def handle_errors(fn: Callable) -> Callable:

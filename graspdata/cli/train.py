@@ -24,7 +24,7 @@ _FORMATS = click.Choice(list(converters.FORMATS))
     "out",
     type=click.Path(path_type=Path),
     required=True,
-    help="Run folder: config.json, last.pt, best.pt, log.csv, log.json.",
+    help="Run folder: config.json, last.pt, best.pt, log.csv, log.json, curves.png.",
 )
 @click.option("--from", "fmt", type=_FORMATS, help="Format of DATA (default: detected).")
 @click.option(
@@ -162,6 +162,17 @@ _FORMATS = click.Choice(list(converters.FORMATS))
     "--channels-last/--no-channels-last",
     default=None,
     help="channels-last memory format on CUDA (default on).",
+)
+@click.option(
+    "--pictures",
+    type=click.IntRange(0),
+    help="Validation images drawn with their predictions at each validation, into "
+    "--out/val_images/ (4; 0: none).",
+)
+@click.option(
+    "--tensorboard/--no-tensorboard",
+    default=None,
+    help="Also write the log's scalars to --out/tensorboard/ (needs the tensorboard extra).",
 )
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt.")
 @click.option("--overwrite", is_flag=True, help="Replace the run files in a non-empty --out.")

@@ -7,13 +7,15 @@ evaluation), ``last.pt`` (weights, optimizer, run state; written at every valida
 end, and every epoch when there is no validation set) and ``best.pt`` (the weights of the best
 validation accuracy so far, without optimizer state; the last epoch's without validation).
 ``--resume`` continues from last.pt's epoch. The batch size is global: each of W processes
-takes batch / W."""
+takes batch / W. At each validation rank 0 also draws ``curves.png``, a few validation
+images with their predictions and, when asked, TensorBoard scalars (:mod:`.views`)."""
 
 from __future__ import annotations
 
 import hashlib
 import json
 import math
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -37,9 +39,11 @@ from .model import STRIDE, GRCenterNet
 from .presets import TrainConfig
 from .runlog import progress, row_line, write_logs
 from .targets import TargetConfig
+from .views import TENSORBOARD, VAL_IMAGES, RunViews
 
 LOSS_KEYS = ("total", "hm", "off", "size", "angle")
-RUN_FILES = ("last.pt", "best.pt", "log.csv", "log.json", "config.json")
+RUN_FILES = ("last.pt", "best.pt", "log.csv", "log.json", "config.json", "curves.png")
+RUN_FOLDERS = (VAL_IMAGES, TENSORBOARD)
 
 
 def stderr(msg: str) -> None:
@@ -114,6 +118,8 @@ def prepare_out(out: Path, resume: bool, overwrite: bool) -> None:
             )
         for f in RUN_FILES:
             (out / f).unlink(missing_ok=True)
+        for d in RUN_FOLDERS:
+            shutil.rmtree(out / d, ignore_errors=True)
 
 
 def train(
@@ -198,9 +204,11 @@ def _start(
         pin_memory=cuda,
         persistent_workers=False,
     )
+    views = None
     if info.main:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
+        views = RunViews(out, cfg.pictures, cfg.tensorboard, say)
     m = cfg.model
     say(
         f"training {m.backbone} / {m.attention} / {m.decoder} / {m.angle_encoding} / "
@@ -224,6 +232,7 @@ def _start(
         sampler,
         loader,
         dropped_val,
+        views,
     )
 
 
@@ -296,6 +305,7 @@ class _Run:
     sampler: torch.utils.data.DistributedSampler
     loader: torch.utils.data.DataLoader
     dropped_val: int = 0
+    views: RunViews | None = None  # rank 0's curves, pictures and TensorBoard scalars
     on_eval: Callable[[dict], None] | None = None
     t0: float = 0.0  # perf_counter at the run's start (earlier when resumed)
     cpu0: float = 0.0  # this process's CPU seconds at start, for time_clock 'cpu'
@@ -309,9 +319,13 @@ class _Run:
         """Train epochs until the last one or the time limit."""
         self.t0 = time.perf_counter() - self.state.elapsed
         self.cpu0 = time.process_time()
-        while self.state.epoch < self.cfg.epochs and not self.stop:
-            if not self.epoch():
-                break  # stopped by the time limit mid-epoch: evaluated and saved there
+        try:
+            while self.state.epoch < self.cfg.epochs and not self.stop:
+                if not self.epoch():
+                    break  # stopped by the time limit mid-epoch: evaluated and saved there
+        finally:
+            if self.views is not None:
+                self.views.close()
 
     def epoch(self) -> bool:
         """Train one epoch, evaluating and saving mid-epoch when asked and at its end; False
@@ -424,6 +438,8 @@ class _Run:
         row["best_acc"] = state.best_acc if "val_acc" in row else None
         state.history.append(row)
         self.say(row_line(row, self.cfg.epochs))
+        if self.views is not None:
+            self.views.row(row, state.history, self.model, self.val_ds, self.info.device)
         if self.on_eval is not None and self.info.main:
             self.on_eval(row)
         return improved

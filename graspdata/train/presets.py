@@ -42,6 +42,8 @@ class TrainConfig:
     backbone_weights: str | None = None
     init: str | None = None  # a graspdata checkpoint whose weights (heads too) start the run
     log_every: int = 20
+    pictures: int = 4  # validation images drawn with their predictions at each validation
+    tensorboard: bool = False  # also write the log's scalars for TensorBoard
 
     def __post_init__(self) -> None:
         try:
@@ -57,6 +59,8 @@ class TrainConfig:
             )
         if self.time_clock not in ("wall", "cpu"):
             raise UsageError(f"unknown time clock {self.time_clock!r}; known: wall, cpu")
+        if self.pictures < 0:
+            raise UsageError(f"pictures must be 0 or more, got {self.pictures}")
         if self.schedule not in ("constant", "cosine"):
             raise UsageError(f"unknown schedule {self.schedule!r}; known: constant, cosine")
 
