@@ -208,6 +208,8 @@ def end_to_end_table(n_img: int, copies: int, jobs: int, rev: str, rounds: int) 
         make_source(n_img, root / "src")
         runs = [(f"old ({rev}) png default", baseline_checkout(rev, root), ())]
         runs += [(f"new {label}", REPO, extra) for label, extra in SETTINGS]
+        make_source(1, root / "one")
+        fixed = end_to_end(REPO, root / "one", root / "out", 1, jobs)["cpu_ms"] / 1000
         best: dict[str, dict] = {}
         for _ in range(rounds):
             for label, repo, extra in runs:
@@ -218,9 +220,18 @@ def end_to_end_table(n_img: int, copies: int, jobs: int, rev: str, rounds: int) 
         f"`graspdata augment` end to end, {n_img} PNG files x {copies} copies, -j {jobs}, CSV"
         f" out (best of {rounds}; load {os.getloadavg()[0]:.1f}):"
     )
-    print(f"  {'':36s} {'samples/s wall':>14s} {'CPU ms/sample':>14s} {'KiB/image':>10s}")
+    print(
+        f"  {'':36s} {'samples/s wall':>14s} {'CPU ms/sample':>14s} {'less start-up':>14s} "
+        f"{'KiB/image':>10s}"
+    )
     for label, r in best.items():
-        print(f"  {label:36s} {r['rate']:14.0f} {r['cpu_ms']:14.1f} {r['kib']:10.0f}")
+        net = r["cpu_ms"] - 1000 * fixed / r["n"]
+        print(f"  {label:36s} {r['rate']:14.0f} {r['cpu_ms']:14.1f} {net:14.1f} {r['kib']:10.0f}")
+    print(
+        f"  start-up (the new code on 1 sample, -j {jobs}): {fixed:.1f} CPU-s, taken off the "
+        f"'less start-up' column; {jobs} cores at that column's cost give "
+        f"{jobs} × 1000 / (CPU ms/sample) samples/s"
+    )
 
 
 def encoders(n_scenes: int) -> None:

@@ -11,12 +11,13 @@ one validation on 200 images, one checkpoint), steps per minute and the share sp
 forward and backward, for each variant beside the baseline (the loop as it is) measured in
 the same run:
 
-- ``channels-last``: the model and its input in channels-last memory format on CPU;
+- ``contiguous``: without the channels-last memory format (``channels_last=False``; the
+  loop's CPU default before it was measured here);
 - ``workers=1``: one DataLoader worker process preparing batches beside the step;
 - ``threads=N``: torch intra-op threads (default: torch's, one per core);
 - ``compile``: ``torch.compile`` of the model (the first steps pay the compilation).
 
-    python bench/bench_train_steps.py [--variants baseline,channels-last,workers=1]
+    python bench/bench_train_steps.py [--variants baseline,contiguous,workers=1,compile]
         [--train 400] [--val 200] [--quick]
 
 Prints figures; asserts nothing. On a shared machine wall time follows the load: the CPU
@@ -110,6 +111,8 @@ def profile(train_s, val_s, variant: str, epochs: int, work: Path) -> dict:
         kw["workers"] = int(variant.split("=")[1])
     if variant.startswith("threads="):
         kw["threads"] = int(variant.split("=")[1])
+    if variant == "contiguous":
+        kw["channels_last"] = False
     cfg = preset(
         "synthetic",
         batch_size=16,
@@ -123,15 +126,6 @@ def profile(train_s, val_s, variant: str, epochs: int, work: Path) -> dict:
     info = dist.setup()
     run = loop._start(train_s, val_s, cfg, work / variant, False, info, lambda m: None)
     clock = Clock()
-    if variant == "channels-last":
-        run.model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
-        step = run.step
-
-        def cl_step(batch, where):
-            batch["image"] = batch["image"].contiguous(memory_format=torch.channels_last)
-            return step(batch, where)
-
-        run.step = cl_step  # type: ignore[method-assign]
     if variant == "compile":
         run.net = torch.compile(run.model)  # type: ignore[assignment]
     run.loader = TimedLoader(run.loader, clock)  # type: ignore[assignment]
@@ -190,7 +184,7 @@ def report(name: str, r: dict, base: dict | None, steps: int, val_images: int) -
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--variants", default="baseline,channels-last,workers=1")
+    ap.add_argument("--variants", default="baseline,contiguous")
     ap.add_argument("--train", type=int, default=400, help="training scenes (16 a step)")
     ap.add_argument("--val", type=int, default=200, help="held-out scenes")
     ap.add_argument("--quick", action="store_true", help="tiny: checks that it runs")

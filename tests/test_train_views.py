@@ -39,8 +39,10 @@ def test_curves_and_validation_pictures(smoke_run, sample_data):  # noqa: F811
             img = read_image(p)
             sid = p.relative_to(f).with_suffix("").as_posix()
             assert img.shape == read_image(source[sid]).shape  # the image's own size
-            for style in (GROUND_TRUTH, PREDICTION):  # drawn without antialiasing
-                assert (img == style.jaw).all(axis=2).sum() > 20, (p, style)
+            # drawn without antialiasing: the exact colours; a prediction may be tiny (its
+            # centre mark alone is ~13 px) after 6 smoke steps
+            for style, least in ((GROUND_TRUTH, 100), (PREDICTION, 5)):
+                assert (img == style.jaw).all(axis=2).sum() >= least, (p, style)
 
 
 @pytest.mark.slow

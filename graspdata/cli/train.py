@@ -161,7 +161,7 @@ _FORMATS = click.Choice(list(converters.FORMATS))
 @click.option(
     "--channels-last/--no-channels-last",
     default=None,
-    help="channels-last memory format on CUDA (default on).",
+    help="channels-last memory format, on CUDA and CPU (default on).",
 )
 @click.option(
     "--pictures",

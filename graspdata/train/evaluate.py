@@ -34,7 +34,7 @@ def evaluate(
         _batches(ds, mine, batch),
         k=1,
         device=info.device,
-        channels_last=cfg.channels_last and cuda,
+        channels_last=cfg.channels_last,
         amp=cfg.amp and cuda,
     )
     gt = {ds.samples[j].id: ds.samples[j].grasps for j in mine}

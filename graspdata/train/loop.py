@@ -1,5 +1,5 @@
 """The training loop: data, model, Adam, validation by the rectangle metric, checkpoints,
-logs, AMP and channels-last on CUDA, DistributedDataParallel under torchrun.
+logs, channels-last memory format, AMP on CUDA, DistributedDataParallel under torchrun.
 
 Files in the run folder (written by rank 0 only, each atomically): ``config.json`` (the
 resolved configuration), ``log.csv`` and ``log.json`` (one row per epoch and per mid-epoch
@@ -254,7 +254,7 @@ def _model(cfg: TrainConfig, info: dist.DistInfo, resume: bool) -> GRCenterNet:
     if cfg.init:
         init_from_checkpoint(model, Path(cfg.init))
     model.to(info.device)
-    if cfg.channels_last and info.device.startswith("cuda"):
+    if cfg.channels_last:  # CPU too: bench/bench_train_steps.py measures it faster there
         model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     return model
 
@@ -378,7 +378,7 @@ class _Run:
         """One optimizer step on ``batch``; the (detached) loss and its parts."""
         batch = {k: v.to(self.info.device, non_blocking=True) for k, v in batch.items()}
         x = batch["image"]
-        if self.cfg.channels_last and self.cuda:
+        if self.cfg.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         with torch.autocast("cuda", enabled=self.cfg.amp and self.cuda):
             outputs = self.net(x)
