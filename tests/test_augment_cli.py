@@ -162,6 +162,19 @@ def test_image_format_a_format_cannot_store(jacquard3, tmp_path):
     assert run(jacquard3, tmp_path / "o2", "--png-level", 10).exit_code == 2  # 0–9
 
 
+def test_image_format_that_cannot_hold_the_image(tmp_path):
+    src = small_csv(tmp_path / "src", n=1)
+    img = src / "img" / "s0.png"
+    cv2.imwrite(str(img), np.full((120, 200, 4), 1000, np.uint16))  # 16-bit RGBA
+    r = run(src, tmp_path / "out", "--image-format", "jpg")
+    assert r.exit_code == 1
+    assert r.output.strip() == (
+        f"error: {img}: a .jpg file cannot hold a uint16 image with 4 channel(s) "
+        "(.jpg holds uint8 with 1, 3) (sample 's0')"
+    )
+    assert no_leftovers(tmp_path / "out")
+
+
 # -- determinism --------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_same_seed_identical_files_whatever_jobs(jacquard3, tmp_path):

@@ -38,7 +38,7 @@ class Encoding:
     """How augmented images are encoded: ``suffix`` ".png", ".jpg", ".webp" (None: the
     source image's own), PNG zlib ``level`` and JPEG / WebP ``quality`` (None:
     :func:`graspdata.imageio.encode_image`'s defaults; WebP without a quality is lossless).
-    Depth and masks always keep their source's lossless format."""
+    Depth and masks always keep their source's format."""
 
     suffix: str | None = None
     level: int | None = None
@@ -111,7 +111,10 @@ def augment_sample(
         # images/<DST name>/...: a writer that records the image's folder (XML <folder>)
         # then names DST, where the image ends up, not this scratch folder.
         img_path = safe_join(scratch, f"images/{folder}/{new_id}{suffix}")
-        data = encode_image(r.image, suffix, level=enc.level, quality=enc.quality)
+        try:
+            data = encode_image(r.image, suffix, level=enc.level, quality=enc.quality)
+        except DataError as e:  # e.g. a 16-bit or RGBA image asked for as JPEG
+            raise DataError(f"{e.message} (sample {s.id!r})", s.image) from None
         _write(img_path, data)
         res.image_bytes += len(data)
         depth_path = mask_path = None
