@@ -39,7 +39,7 @@ from graspdata.synth import synth_dataset
 from graspdata.train import dist, loop
 from graspdata.train.presets import preset
 
-PARTS = ("data", "forward", "loss+backward+Adam", "validation", "checkpoints+logs")
+PARTS = ("data", "forward", "loss+backward+Adam", "validation", "views", "checkpoints+logs")
 
 
 class Clock:
@@ -134,6 +134,8 @@ def profile(train_s, val_s, variant: str, epochs: int, work: Path) -> dict:
     run.step = clock.wrap(inner, "step")  # type: ignore[method-assign]
     run.row = clock.wrap(run.row, "validation")  # type: ignore[method-assign]
     run.save = clock.wrap(run.save, "checkpoints+logs")  # type: ignore[method-assign]
+    if run.views is not None:  # curves.png and the validation pictures, once a validation
+        run.views.row = clock.wrap(run.views.row, "views")  # type: ignore[method-assign]
     w0, c0 = time.perf_counter(), time.process_time()
     run.fit()
     total_w, total_c = time.perf_counter() - w0, time.process_time() - c0
@@ -146,8 +148,38 @@ def profile(train_s, val_s, variant: str, epochs: int, work: Path) -> dict:
         "cpu": dict(clock.cpu, total=total_c),
         "validations": clock.calls["validation"],
         "saves": clock.calls["checkpoints+logs"],
+        "view_calls": clock.calls["views"],
         "val_images": len(val_s),
     }
+
+
+def interleaved(train_s, val_s, work: Path, rounds: int) -> None:
+    """One training step with and without channels-last, alternated on the same batch (so
+    the machine's load hits both alike): the least and the median CPU and wall seconds."""
+    import statistics
+
+    runs = {}
+    for name, cl in (("channels-last", True), ("contiguous", False)):
+        cfg = preset("synthetic", batch_size=16, epochs=1, log_every=0, channels_last=cl)
+        runs[name] = loop._start(
+            train_s, val_s, cfg, work / f"ab-{name}", False, dist.setup(), print
+        )
+    batch = next(iter(runs["contiguous"].loader))
+    times: dict[str, list[tuple[float, float]]] = {n: [] for n in runs}
+    for i in range(rounds + 1):
+        for name, run in runs.items():
+            run.net.train()
+            w0, c0 = time.perf_counter(), time.process_time()
+            run.step({k: v.clone() for k, v in batch.items()}, "ab")
+            if i:  # the first round warms up
+                times[name].append((time.perf_counter() - w0, time.process_time() - c0))
+    print(f"one step (batch 16, 256 px), {rounds} alternated rounds after a warm-up:")
+    for name, ts in times.items():
+        w, c = [t[0] for t in ts], [t[1] for t in ts]
+        print(
+            f"  {name:14s} CPU {min(c):5.2f} s least, {statistics.median(c):5.2f} s median; "
+            f"wall {min(w):5.2f} s least, {statistics.median(w):5.2f} s median"
+        )
 
 
 def cycle(r: dict, clock: str, steps: int, val_images: int) -> dict:
@@ -161,6 +193,8 @@ def cycle(r: dict, clock: str, steps: int, val_images: int) -> dict:
     out["other"] = steps * other
     out["validation"] = val_images * per_image
     out["checkpoints+logs"] = t["checkpoints+logs"] / r["saves"]
+    # every log row is drawn; the pictures and curves only at validations (~all rows here)
+    out["views"] = t.get("views", 0.0) / max(r["view_calls"], 1)
     out["total"] = sum(out.values())
     return out
 
@@ -187,6 +221,7 @@ def main() -> None:
     ap.add_argument("--variants", default="baseline,contiguous")
     ap.add_argument("--train", type=int, default=400, help="training scenes (16 a step)")
     ap.add_argument("--val", type=int, default=200, help="held-out scenes")
+    ap.add_argument("--ab-rounds", type=int, default=4, help="alternated steps (0: none)")
     ap.add_argument("--quick", action="store_true", help="tiny: checks that it runs")
     args = ap.parse_args()
     n_train, n_val = (32, 16) if args.quick else (args.train, args.val)
@@ -204,6 +239,10 @@ def main() -> None:
             f"{-(-n_train // 16)} steps, validation every 25 steps and at the end; figures for"
             " the benchmark's cycle: 25 steps, a validation on 200 images, a checkpoint"
         )
+        import matplotlib.figure  # noqa: F401  (its one-time import is not a view's cost)
+
+        if args.ab_rounds:
+            interleaved(tr.samples, va.samples, work, 1 if args.quick else args.ab_rounds)
         base = None
         for v in args.variants.split(","):
             r = profile(tr.samples, va.samples, v, epochs, work)
