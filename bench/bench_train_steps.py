@@ -14,10 +14,12 @@ the same run:
 - ``contiguous``: without the channels-last memory format (``channels_last=False``; the
   loop's CPU default before it was measured here);
 - ``workers=1``: one DataLoader worker process preparing batches beside the step;
-- ``threads=N``: torch intra-op threads (default: torch's, one per core);
-- ``compile``: ``torch.compile`` of the model (the first steps pay the compilation).
+- ``threads=N``: torch intra-op threads (default: torch's, one per core).
 
-    python bench/bench_train_steps.py [--variants baseline,contiguous,workers=1,compile]
+``torch.compile`` is not among them: on 2 shared cores its compilation alone would take longer
+than the runs measured here.
+
+    python bench/bench_train_steps.py [--variants baseline,contiguous,workers=1]
         [--train 400] [--val 200] [--quick]
 
 Prints figures; asserts nothing. On a shared machine wall time follows the load: the CPU
@@ -126,8 +128,6 @@ def profile(train_s, val_s, variant: str, epochs: int, work: Path) -> dict:
     info = dist.setup()
     run = loop._start(train_s, val_s, cfg, work / variant, False, info, lambda m: None)
     clock = Clock()
-    if variant == "compile":
-        run.net = torch.compile(run.model)  # type: ignore[assignment]
     run.loader = TimedLoader(run.loader, clock)  # type: ignore[assignment]
     time_forward(run.model, clock)
     inner = run.step
