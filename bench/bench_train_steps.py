@@ -2,11 +2,13 @@
 eca-cbam / gsconv / sincos from scratch, 256 px, batch 16, CPU, no augmentation, a
 validation on 200 held-out scenes every 25 steps, checkpoints at each validation).
 
-The real loop (:mod:`graspdata.train.loop`) runs one epoch on ``--train`` ``graspdata synth``
+First, one training step with and without the channels-last memory format, alternated on
+the same batch for ``--ab-rounds`` rounds (the load then hits both alike). Then the real loop
+(:mod:`graspdata.train.loop`) runs one epoch on ``--train`` ``graspdata synth``
 scenes (16 a step) and validates on ``--val`` with its parts timed from outside (wall and
 process CPU time): the data loader's batches (decode cache, targets, collate), the model's
-forward (hooks), the rest of the step (loss, backward, Adam), validation (per image),
-checkpoints and logs (per save). From these it prints, for the benchmark's cycle (25 steps,
+forward (hooks), the rest of the step (loss, backward, Adam), validation (per image), the
+views (curves.png and pictures, per validation), checkpoints and logs (per save). From these it prints, for the benchmark's cycle (25 steps,
 one validation on 200 images, one checkpoint), steps per minute and the share spent outside
 forward and backward, for each variant beside the baseline (the loop as it is) measured in
 the same run:
@@ -20,7 +22,7 @@ the same run:
 than the runs measured here.
 
     python bench/bench_train_steps.py [--variants baseline,contiguous,workers=1]
-        [--train 400] [--val 200] [--quick]
+        [--train 400] [--val 200] [--ab-rounds 4] [--quick]
 
 Prints figures; asserts nothing. On a shared machine wall time follows the load: the CPU
 columns, and variants compared within one run, are what to read.
