@@ -8,10 +8,10 @@ the same batch for ``--ab-rounds`` rounds (the load then hits both alike). Then 
 scenes (16 a step) and validates on ``--val`` with its parts timed from outside (wall and
 process CPU time): the data loader's batches (decode cache, targets, collate), the model's
 forward (hooks), the rest of the step (loss, backward, Adam), validation (per image), the
-views (curves.png and pictures, per validation), checkpoints and logs (per save). From these it prints, for the benchmark's cycle (25 steps,
-one validation on 200 images, one checkpoint), steps per minute and the share spent outside
-forward and backward, for each variant beside the baseline (the loop as it is) measured in
-the same run:
+views (curves.png and pictures, per validation), checkpoints and logs (per save). From these
+it prints, for the benchmark's cycle (25 steps, one validation on 200 images, one
+checkpoint), steps per minute and the share spent outside forward and backward, for each
+variant beside the first one measured in the same run:
 
 - ``contiguous``: without the channels-last memory format (``channels_last=False``; the
   loop's CPU default before it was measured here);
@@ -164,7 +164,7 @@ def interleaved(train_s, val_s, work: Path, rounds: int) -> None:
     for name, cl in (("channels-last", True), ("contiguous", False)):
         cfg = preset("synthetic", batch_size=16, epochs=1, log_every=0, channels_last=cl)
         runs[name] = loop._start(
-            train_s, val_s, cfg, work / f"ab-{name}", False, dist.setup(), print
+            train_s, val_s, cfg, work / f"ab-{name}", False, dist.setup(), lambda m: None
         )
     batch = next(iter(runs["contiguous"].loader))
     times: dict[str, list[tuple[float, float]]] = {n: [] for n in runs}
