@@ -216,6 +216,12 @@ def report(name: str, r: dict, base: dict | None, steps: int, val_images: int) -
             line += f" (baseline {60 * steps / b['total']:.1f} steps/min)"
         print(line)
         print("          " + ", ".join(f"{p} {v:.1f} s" for p, v in c.items() if p != "total"))
+        c2 = cycle(r, clock, 2 * steps, val_images)
+        inside2 = c2["forward"] + c2["loss+backward+Adam"]
+        print(
+            f"          validating every {2 * steps} steps instead: "
+            f"{60 * 2 * steps / c2['total']:.1f} steps/min, {1 - inside2 / c2['total']:.1%} outside"
+        )
 
 
 def main() -> None:
