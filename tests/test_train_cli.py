@@ -10,12 +10,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
 
 
 from conftest import run_cli, with_depth  # noqa: E402
+
+from graspdata.converters import read as read_dataset  # noqa: E402
+from graspdata.imageio import read_image  # noqa: E402
+from graspdata.viz import GROUND_TRUTH, PREDICTION  # noqa: E402
 
 RUN_FILES = {"best.pt", "config.json", "last.pt", "log.csv", "log.json", "curves.png", "val_images"}
 
@@ -108,6 +113,32 @@ def test_train_predict_score_end_to_end(smoke_run, sample_data, tmp_path):
     assert [e["image"] for e in doc2["predictions"]] == ["pcd0000r.png", "pcd0001r.png"]
     # same network, same image: the same top grasp as in the dataset run
     assert doc2["predictions"][0]["grasps"][0] == doc["predictions"][0]["grasps"][0]
+
+
+@pytest.mark.slow
+def test_curves_and_validation_pictures(smoke_run, sample_data):
+    curves = read_image(smoke_run / "curves.png")
+    assert curves.shape[:2] == (400, 1000)  # 10 × 4 in at 100 dpi
+    rgb = curves[..., :3].reshape(-1, 3)
+    assert len(np.unique(rgb, axis=0)) > 50  # axes, text and lines, not a blank canvas
+    assert (rgb < 128).all(axis=1).mean() > 0.005  # dark text and axes are there
+    hist = json.loads((smoke_run / "log.json").read_text())["history"]
+    steps = [r["step"] for r in hist if r.get("val_acc") is not None]
+    folders = sorted((smoke_run / "val_images").iterdir())
+    assert [f.name for f in folders] == [f"step{s:07d}" for s in steps]
+    n_val = hist[-1]["val_images"]
+    source = {s.id: s.image for s in read_dataset(sample_data / "cornell")}
+    for f in folders:
+        pics = sorted(f.rglob("*.png"))
+        assert len(pics) == min(4, n_val)
+        for p in pics:
+            img = read_image(p)
+            sid = p.relative_to(f).with_suffix("").as_posix()
+            assert img.shape == read_image(source[sid]).shape  # the image's own size
+            # drawn without antialiasing: the exact colours; a prediction may be tiny (its
+            # centre mark alone is ~13 px) after 6 smoke steps
+            for style, least in ((GROUND_TRUTH, 100), (PREDICTION, 5)):
+                assert (img == style.jaw).all(axis=2).sum() >= least, (p, style)
 
 
 @pytest.mark.slow

@@ -1,5 +1,5 @@
-"""What `graspdata train` shows besides its log: curves.png and validation pictures at each
-validation, TensorBoard scalars with --tensorboard, and what happens without the extras."""
+"""`graspdata train --tensorboard`, and train without the plots or tensorboard extras
+(curves.png and the validation pictures are checked on the smoke run in test_train_cli)."""
 
 from __future__ import annotations
 
@@ -12,37 +12,6 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from conftest import run_cli  # noqa: E402
-from test_train_cli import smoke_run  # noqa: E402, F401  (the module's one smoke training)
-
-from graspdata import converters  # noqa: E402
-from graspdata.imageio import read_image  # noqa: E402
-from graspdata.viz import GROUND_TRUTH, PREDICTION  # noqa: E402
-
-
-@pytest.mark.slow
-def test_curves_and_validation_pictures(smoke_run, sample_data):  # noqa: F811
-    curves = read_image(smoke_run / "curves.png")
-    assert curves.shape[:2] == (400, 1000)  # 10 × 4 in at 100 dpi
-    rgb = curves[..., :3].reshape(-1, 3)
-    assert len(np.unique(rgb, axis=0)) > 50  # axes, text and lines, not a blank canvas
-    assert (rgb < 128).all(axis=1).mean() > 0.005  # dark text and axes are there
-    hist = json.loads((smoke_run / "log.json").read_text())["history"]
-    steps = [r["step"] for r in hist if r.get("val_acc") is not None]
-    folders = sorted((smoke_run / "val_images").iterdir())
-    assert [f.name for f in folders] == [f"step{s:07d}" for s in steps]
-    n_val = hist[-1]["val_images"]
-    source = {s.id: s.image for s in converters.read(sample_data / "cornell")}
-    for f in folders:
-        pics = sorted(f.rglob("*.png"))
-        assert len(pics) == min(4, n_val)
-        for p in pics:
-            img = read_image(p)
-            sid = p.relative_to(f).with_suffix("").as_posix()
-            assert img.shape == read_image(source[sid]).shape  # the image's own size
-            # drawn without antialiasing: the exact colours; a prediction may be tiny (its
-            # centre mark alone is ~13 px) after 6 smoke steps
-            for style, least in ((GROUND_TRUTH, 100), (PREDICTION, 5)):
-                assert (img == style.jaw).all(axis=2).sum() >= least, (p, style)
 
 
 @pytest.mark.slow
