@@ -254,7 +254,7 @@ def _model(cfg: TrainConfig, info: dist.DistInfo, resume: bool) -> GRCenterNet:
     if cfg.init:
         init_from_checkpoint(model, Path(cfg.init))
     model.to(info.device)
-    if cfg.channels_last:  # CPU too: bench/bench_train_steps.py measures it faster there
+    if cfg.channels_last:  # CPU too: ~1.2x fewer CPU-s a step (bench/bench_train_steps.py)
         model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     return model
 

@@ -36,7 +36,7 @@ class TrainConfig:
     val_every_steps: int | None = None
     iou_mode: str = "exact"
     amp: bool = True  # CUDA only
-    channels_last: bool = True  # CUDA and CPU (measured faster on both)
+    channels_last: bool = True  # CUDA and CPU (bench/bench_train_steps.py: faster on CPU)
     time_limit_min: float | None = None
     time_clock: str = "wall"  # or "cpu": the limit counts this process's CPU time (benchmarks)
     backbone_weights: str | None = None
