@@ -29,6 +29,7 @@ _EXTRAS = {
     "onnxruntime": "onnx",
     "matplotlib": "plots",
     "supervision": "supervision",
+    "tensorboard": "tensorboard",
 }
 
 

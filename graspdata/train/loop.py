@@ -1,5 +1,5 @@
 """The training loop: data, model, Adam, validation by the rectangle metric, checkpoints,
-logs, AMP and channels-last on CUDA, DistributedDataParallel under torchrun.
+logs, channels-last memory format, AMP on CUDA, DistributedDataParallel under torchrun.
 
 Files in the run folder (written by rank 0 only, each atomically): ``config.json`` (the
 resolved configuration), ``log.csv`` and ``log.json`` (one row per epoch and per mid-epoch
@@ -7,13 +7,15 @@ evaluation), ``last.pt`` (weights, optimizer, run state; written at every valida
 end, and every epoch when there is no validation set) and ``best.pt`` (the weights of the best
 validation accuracy so far, without optimizer state; the last epoch's without validation).
 ``--resume`` continues from last.pt's epoch. The batch size is global: each of W processes
-takes batch / W."""
+takes batch / W. At each validation rank 0 also draws ``curves.png``, a few validation
+images with their predictions and, when asked, TensorBoard scalars (:mod:`.views`)."""
 
 from __future__ import annotations
 
 import hashlib
 import json
 import math
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -37,9 +39,11 @@ from .model import STRIDE, GRCenterNet
 from .presets import TrainConfig
 from .runlog import row_line, write_logs
 from .targets import TargetConfig
+from .views import TENSORBOARD, VAL_IMAGES, RunViews
 
 LOSS_KEYS = ("total", "hm", "off", "size", "angle")
-RUN_FILES = ("last.pt", "best.pt", "log.csv", "log.json", "config.json")
+RUN_FILES = ("last.pt", "best.pt", "log.csv", "log.json", "config.json", "curves.png")
+RUN_FOLDERS = (VAL_IMAGES, TENSORBOARD)
 
 
 def stderr(msg: str) -> None:
@@ -115,6 +119,8 @@ def prepare_out(out: Path, resume: bool, overwrite: bool) -> None:
             )
         for f in RUN_FILES:
             (out / f).unlink(missing_ok=True)
+        for d in RUN_FOLDERS:
+            shutil.rmtree(out / d, ignore_errors=True)
 
 
 def train(
@@ -204,9 +210,11 @@ def _start(
         pin_memory=cuda,
         persistent_workers=False,
     )
+    views = None
     if info.main:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
+        views = RunViews(out, cfg.pictures, cfg.tensorboard, say)
     m = cfg.model
     say(
         f"training {m.backbone} / {m.attention} / {m.decoder} / {m.angle_encoding} / "
@@ -230,6 +238,7 @@ def _start(
         sampler,
         loader,
         dropped_val,
+        views,
     )
 
 
@@ -251,7 +260,7 @@ def _model(cfg: TrainConfig, info: dist.DistInfo, resume: bool) -> GRCenterNet:
     if cfg.init:
         init_from_checkpoint(model, Path(cfg.init))
     model.to(info.device)
-    if cfg.channels_last and info.device.startswith("cuda"):
+    if cfg.channels_last:  # CPU too: ~1.2x fewer CPU-s a step (bench/bench_train_steps.py)
         model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     return model
 
@@ -304,6 +313,7 @@ class _Run:
     sampler: torch.utils.data.DistributedSampler
     loader: torch.utils.data.DataLoader
     dropped_val: int = 0
+    views: RunViews | None = None  # rank 0's curves, pictures and TensorBoard scalars
     on_eval: Callable[[dict], None] | None = None
     progress: Callable[[int, int], None] | None = None  # steps of the epoch, rank 0
     t0: float = 0.0  # perf_counter at the run's start (earlier when resumed)
@@ -318,9 +328,13 @@ class _Run:
         """Train epochs until the last one or the time limit."""
         self.t0 = time.perf_counter() - self.state.elapsed
         self.cpu0 = time.process_time()
-        while self.state.epoch < self.cfg.epochs and not self.stop:
-            if not self.epoch():
-                break  # stopped by the time limit mid-epoch: evaluated and saved there
+        try:
+            while self.state.epoch < self.cfg.epochs and not self.stop:
+                if not self.epoch():
+                    break  # stopped by the time limit mid-epoch: evaluated and saved there
+        finally:
+            if self.views is not None:
+                self.views.close()
 
     def epoch(self) -> bool:
         """Train one epoch, evaluating and saving mid-epoch when asked and at its end; False
@@ -375,7 +389,7 @@ class _Run:
         """One optimizer step on ``batch``; the (detached) loss and its parts."""
         batch = {k: v.to(self.info.device, non_blocking=True) for k, v in batch.items()}
         x = batch["image"]
-        if self.cfg.channels_last and self.cuda:
+        if self.cfg.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         with torch.autocast("cuda", enabled=self.cfg.amp and self.cuda):
             outputs = self.net(x)
@@ -435,6 +449,8 @@ class _Run:
         row["best_acc"] = state.best_acc if "val_acc" in row else None
         state.history.append(row)
         self.say(row_line(row, self.cfg.epochs))
+        if self.views is not None:
+            self.views.row(row, state.history, self.model, self.val_ds, self.info.device)
         if self.on_eval is not None and self.info.main:
             self.on_eval(row)
         return improved
