@@ -213,7 +213,7 @@ def augment(
         "(centre left the image)"
     )
     if rep.samples_out:
-        click.echo(
+        say(
             f"{rep.image_bytes / rep.samples_out / 1024:.0f} KiB per image; "
             f"{rep.samples_out / rep.seconds['total']:.0f} samples/s"
         )
