@@ -1175,6 +1175,76 @@ def test_xinclude_is_refused_and_never_followed(tmp_path, encoding):
     assert e.value.file == str(p) and e.value.line == 11 and _untouched(secret)
 
 
+# -- files larger than one chunk are streamed: the same grasps, skips, lines and refusals ----
+def _many(n: int, bad_at: int | None = None):
+    """n rotated objects with distinct values; the one at ``bad_at`` has an empty <cx>."""
+    objs = [
+        ("robndbox", f"g{i}", [f"{i % 600}.5", "7.25", "3", "2", f"{i % 300 / 100}"], 0)
+        for i in range(n)
+    ]
+    if bad_at is not None:
+        objs[bad_at][2][0] = ""
+    return objs
+
+
+def test_a_file_larger_than_a_chunk_reads_as_the_whole_tree(tmp_path):
+    p = write_xml(tmp_path, "big.xml", _many(1500, bad_at=1200))
+    assert p.stat().st_size > 4 * xmlsafe.CHUNK
+    s, skips = read_one(p)
+    # the expectation from lxml's own whole-tree parse of the file
+    objs = etree.parse(str(p)).getroot().findall("object")
+    good = [o for o in objs if o.find("robndbox/cx").text]
+    assert list(s.grasps.name) == [o.find("name").text for o in good]
+    assert s.grasps.x.tolist() == [float(o.find("robndbox/cx").text) for o in good]
+    assert s.grasps.theta.tolist() == [float(o.find("robndbox/angle").text) for o in good]
+    assert [(k.line, k.reason) for k in skips] == [
+        (objs[1200].find("robndbox/cx").sourceline, "<robndbox> <cx> is empty, not a number")
+    ]
+    assert s.size == (640, 480) and s.meta["folder"] == "f" and s.meta["filename"] == "img.png"
+
+
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-16-le BOM", "utf-32 BOM", "utf-7"])
+@pytest.mark.parametrize("kind", ["external entity", "external DTD", "billion laughs"])
+def test_a_large_hostile_file_is_refused_alike(tmp_path, kind, encoding):
+    secret = _bait(tmp_path)
+    body = xml_text(_many(400) + one_ro(5, 5, 2, 2, 0, name="N"))
+    ref = "&lol9;" if kind == "billion laughs" else "&xxe;"
+    p = tmp_path / "x.xml"
+    doctype = _doctypes(secret)[kind]
+    p.write_bytes(ENCODINGS[encoding](doctype + "\n" + body.replace("<name>N</name>", ref)))
+    assert p.stat().st_size > xmlsafe.CHUNK
+    why = "DOCTYPE with an internal or external subset|entity amplification factor exceeded"
+    with pytest.raises(DataError, match=why) as e:
+        read_one(p)
+    assert e.value.file == str(p) and _untouched(secret)
+
+
+def test_a_large_file_names_the_line_of_its_late_faults(tmp_path):
+    text = xml_text(_many(800) + one_ro(5, 5, 2, 2, 0, name="N"))
+    line = text.count("\n", 0, text.index("<name>N</name>")) + 1
+    cases = {
+        "&xxe;": "XML syntax error: Entity 'xxe' not defined",
+        '<xi:include xmlns:xi="http://www.w3.org/2001/XInclude" href="/etc/passwd"/>': "XInclude",
+        "<name>N</nam>": "XML syntax error: Opening and ending tag mismatch",
+    }
+    for i, (repl, why) in enumerate(cases.items()):
+        p = tmp_path / f"{i}.xml"
+        p.write_text(text.replace("<name>N</name>", repl))
+        assert p.stat().st_size > 2 * xmlsafe.CHUNK
+        with pytest.raises(DataError, match=why) as e:
+            read_one(p)
+        assert (e.value.file, e.value.line) == (str(p), line)
+    p = tmp_path / "root.xml"
+    p.write_text(text.replace("annotation>", "notes>").replace("<annotation", "<notes"))
+    with pytest.raises(DataError, match="root element is <notes>, not <annotation>"):
+        read_one(p)
+    # a root whose first chunk holds no element the reader looks for
+    p.write_text("<notes>\n" + "<junk>x</junk>\n" * 9000 + "</notes>\n")
+    with pytest.raises(DataError, match="root element is <notes>, not <annotation>") as e:
+        read_one(p)
+    assert e.value.line == 1
+
+
 def test_bad_size_value(tmp_path):
     p = write_xml(tmp_path, "a.xml", one_ro(5, 5, 2, 2, 0))
     p.write_text(p.read_text().replace("<width>640</width>", "<width>wide</width>"))

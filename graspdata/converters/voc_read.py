@@ -2,7 +2,7 @@
 
 Both dialects are read by one reader (auto-detected per file); ``labelimg2`` and ``rolabelimg``
 are thin format modules over :func:`read_file` and :func:`.voc_write.write`. Files are parsed
-with :func:`.xmlsafe.parse`.
+with :func:`.xmlsafe.iterparse`.
 
 ``<robndbox>`` (cx, cy, w, h, angle α) → corners with the tools' own formula
 (docs/conventions.md §1, θ = α), built from α itself so the facing (α in [0, 2π)) stays;
@@ -32,7 +32,7 @@ from .base import (
     walk_files,
 )
 from .images import LEFT_OUT, voc_image
-from .xmlsafe import parse
+from .xmlsafe import iterparse
 
 DIALECTS = ("labelimg2", "rolabelimg")
 TWO_PI = 2.0 * np.pi
@@ -188,42 +188,34 @@ def read_file(
 ) -> tuple[list[Sample], list[Skip]]:
     """One XML file (either dialect) → one Sample and a Skip for every object left out.
     ``dialect``: the ``meta["dialect"]`` of a file without objects (its own objects decide
-    otherwise); the format modules pass their own name."""
+    otherwise); the format modules pass their own name. The file is streamed: each
+    ``<object>`` is read into columns as it ends, so memory follows the grasps, not the tree."""
     opts = opts or ReadOptions()
     _check_read_opts(opts)
     path = Path(path)
-    top = parse(path)
-    if top.tag != "annotation":
-        raise DataError(f"root element is <{top.tag}>, not <annotation>", path, top.sourceline)
     fpath = str(path)
     skips: list[Skip] = []
-    folder = filename_el = path_el = size_el = None
-    objects = []
-    for c in top:
-        tag = c.tag
-        if tag == "object":
-            objects.append(c)
-        elif tag == "filename" and filename_el is None:
-            filename_el = c
-        elif tag == "folder" and folder is None:
-            folder = c
-        elif tag == "path" and path_el is None:
-            path_el = c
-        elif tag == "size" and size_el is None:
-            size_el = c
+    first: dict[str, etree._Element] = {}  # the first <folder>, <filename>, <path>, <size>
+    cols = _Columns(opts.bndbox == "grasp", opts.angle_unit == "deg", fpath, skips)
+    elements = iterparse(path, "annotation", _TOP_TAGS)
+    top = next(elements)
+    verified = top.get("verified") == "yes"
+    for el in elements:
+        if el.tag == "object":
+            cols.add(el)
+        else:
+            first.setdefault(el.tag, el)
 
-    rows, is_bb, boxes, names, difficult, truncated, found = _objects(
-        objects, opts.bndbox == "grasp", fpath, skips
-    )
-    lines = [b.getparent().sourceline for b in boxes]
-    arr = np.array(rows, dtype=np.float64).reshape(-1, 5)
-    bb = np.array(is_bb, dtype=bool)
-    ok = _check_rows(arr, bb, lines, boxes, opts.angle_unit == "deg", path, skips)
+    arr = np.array(cols.rows, dtype=np.float64).reshape(-1, 5)
+    bb = np.array(cols.is_bb, dtype=bool)
+    ok = _check_rows(arr, bb, cols.lines, cols.big_angles, opts.angle_unit == "deg", path, skips)
+    names, difficult, truncated = cols.names, cols.difficult, cols.truncated
     if not ok.all():
         arr, bb = arr[ok], bb[ok]
-        names, difficult, truncated = (
-            [v for v, k in zip(col, ok, strict=True) if k] for col in (names, difficult, truncated)
-        )
+        keep = np.flatnonzero(ok).tolist()
+        names = [names[i] for i in keep]
+        difficult = [difficult[i] for i in keep]
+        truncated = [truncated[i] for i in keep]
     if len(skips) > 1:
         skips.sort(key=lambda k: k.line or 0)
     flags = {
@@ -233,6 +225,7 @@ def read_file(
     }
     grasps = _grasps(arr, bb, names, opts.opening_edge == "h", flags)
 
+    folder, filename_el, path_el, size_el = (first.get(t) for t in _TOP_TAGS[1:])
     filename = _filename(filename_el, path)
     path_text = path_el.text if path_el is not None else None
     image, image_skip = voc_image(path, root, opts, filename, path_text)
@@ -246,12 +239,12 @@ def read_file(
         depth = _size_value(s.get("depth"), path)
     size = (width, height) if width and height else None
     meta = {
-        "dialect": found or dialect,
+        "dialect": cols.dialect() or dialect,
         "folder": folder.text if folder is not None else None,
         "filename": filename,
         "path": path_text,
         "depth": depth,
-        "verified": top.get("verified") == "yes",
+        "verified": verified,
     }
     if image_skip is not None:
         meta[LEFT_OUT] = True
@@ -259,55 +252,68 @@ def read_file(
     return [sample], skips
 
 
-def _objects(objects, keep_bb: bool, fpath: str, skips: list[Skip]):
-    """One pass over the ``<object>`` elements: raw rows (cx, cy, w, h, α) or (xmin, ymin,
-    xmax, ymax, 0), unchecked; objects without a readable box become Skips. The dialect the
-    objects show is None when there are none."""
-    rows: list[tuple[float, ...]] = []
-    is_bb: list[bool] = []
-    boxes: list[etree._Element] = []
-    names: list[str] = []
-    difficult: list[bool] = []
-    truncated: list[bool] = []
-    has_type = has_extra = False
-    for obj in objects:
+_TOP_TAGS = ("object", "folder", "filename", "path", "size")
+
+
+class _Columns:
+    """The ``<object>`` elements read so far, as columns: raw rows (cx, cy, w, h, α) or
+    (xmin, ymin, xmax, ymax, 0), unchecked, with each object's line; objects without a
+    readable box become Skips. ``big_angles``: row → (text, line) of each radian angle above
+    2π, kept for the error message."""
+
+    def __init__(self, keep_bb: bool, deg: bool, fpath: str, skips: list[Skip]):
+        self.keep_bb, self.deg, self.fpath, self.skips = keep_bb, deg, fpath, skips
+        self.rows: list[tuple[float, ...]] = []
+        self.is_bb: list[bool] = []
+        self.lines: list[int | None] = []
+        self.names: list[str] = []
+        self.difficult: list[bool] = []
+        self.truncated: list[bool] = []
+        self.big_angles: dict[int, tuple[str, int | None]] = {}
+        self.seen = self.has_type = self.has_extra = False
+
+    def add(self, obj: etree._Element) -> None:
+        self.seen = True
         kids = {c.tag: c for c in obj}
         if "type" in kids:
-            has_type = True
+            self.has_type = True
         if "extra" in kids:
-            has_extra = True
+            self.has_extra = True
         ro = kids.get("robndbox")
         try:
             if ro is not None:
                 row = _box_row(ro, _RO_KEYS, "robndbox", obj.sourceline)
-                box, el = False, ro
+                box = False
+                if not self.deg and abs(row[4]) > TWO_PI + ANGLE_EPS:
+                    el = [c for c in ro if c.tag == "angle"][-1]  # the value read
+                    self.big_angles[len(self.rows)] = ((el.text or "").strip(), el.sourceline)
             elif "bndbox" in kids:
-                el = kids["bndbox"]
-                row = (*_box_row(el, _BB_KEYS, "bndbox", obj.sourceline), 0.0)
-                if not keep_bb:
-                    skips.append(
-                        Skip(
-                            fpath, "axis-aligned <bndbox> left out (bndbox='skip')", obj.sourceline
-                        )
-                    )
-                    continue
+                row = (*_box_row(kids["bndbox"], _BB_KEYS, "bndbox", obj.sourceline), 0.0)
+                if not self.keep_bb:
+                    reason = "axis-aligned <bndbox> left out (bndbox='skip')"
+                    self.skips.append(Skip(self.fpath, reason, obj.sourceline))
+                    return
                 box = True
             else:
                 raise _BadObject("object has neither <robndbox> nor <bndbox>", obj.sourceline)
         except _BadObject as e:
-            skips.append(Skip(fpath, e.reason, e.line))
-            continue
-        rows.append(row)
-        is_bb.append(box)
-        boxes.append(el)
+            self.skips.append(Skip(self.fpath, e.reason, e.line))
+            return
+        self.rows.append(row)
+        self.is_bb.append(box)
+        self.lines.append(obj.sourceline)
         n = kids.get("name")
-        names.append("" if n is None or n.text is None else n.text)
+        self.names.append("" if n is None or n.text is None else n.text)
         d = kids.get("difficult")
-        difficult.append(d is not None and d.text != "0" and _flag(d))
+        self.difficult.append(d is not None and d.text != "0" and _flag(d))
         t = kids.get("truncated")
-        truncated.append(t is not None and t.text != "0" and _flag(t))
-    dialect = None if not objects else "rolabelimg" if has_type and not has_extra else "labelimg2"
-    return rows, is_bb, boxes, names, difficult, truncated, dialect
+        self.truncated.append(t is not None and t.text != "0" and _flag(t))
+
+    def dialect(self) -> str | None:
+        """The dialect the objects show; None when there are none."""
+        if not self.seen:
+            return None
+        return "rolabelimg" if self.has_type and not self.has_extra else "labelimg2"
 
 
 def _box_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[float, ...]:
@@ -326,7 +332,7 @@ def _slow_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[fl
     return tuple(_number(v.get(k), k, tag, line) for k in keys)
 
 
-def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip]) -> np.ndarray:
+def _check_rows(arr, bb, lines, big_angles, deg: bool, path: Path, skips: list[Skip]) -> np.ndarray:
     """Vectorised checks of the raw rows: finite and within ±MAX_VALUE (``finite_rows``),
     positive size; radians at
     most 2π (else a DataError). Converts degrees to radians in place. Returns the rows to
@@ -347,13 +353,12 @@ def _check_rows(arr, bb, lines, boxes, deg: bool, path: Path, skips: list[Skip])
         if not deg:
             big = finite & (np.abs(arr[:, 4]) > TWO_PI + ANGLE_EPS)
             if big.any():
-                i = int(np.argmax(big))
-                el = [c for c in boxes[i] if c.tag == "angle"][-1]  # the value read
+                text, line = big_angles[int(np.argmax(big))]
                 raise DataError(
-                    f"<angle> {el.text.strip()[:40]} is above 2π radians: the file may hold "
+                    f"<angle> {text[:40]} is above 2π radians: the file may hold "
                     "degrees (read it with the angle unit deg)",
                     path,
-                    el.sourceline,
+                    line,
                 )
     ok = finite & pos
     for i in np.flatnonzero(~ok).tolist():
