@@ -70,16 +70,22 @@ def make_files(root: Path) -> dict[str, tuple[Path, Path]]:
             pair.append(next(p for p in d.rglob("*") if p.is_file()))
         out[fmt] = (pair[0], pair[1])
     rng = np.random.default_rng(2)
-    for fmt, n in (("csv", 250_000), ("cornell", 125_000), ("jacquard", 250_000)):
+    for key, n in (
+        ("csv", 250_000),
+        ("csv/10", 250_000),
+        ("cornell", 125_000),
+        ("jacquard", 250_000),
+    ):
+        fmt, _, per = key.partition("/")  # csv/10: 10 grasps a sample (else 1,000)
         pair = []
         for name, k in (("tiny", 3), ("big", n)):
-            d = root / fmt / name
+            d = root / key.replace("/", "-") / name
             d.mkdir(parents=True)
             if fmt == "csv":  # the shortest a user's CSV gets: the required columns, short values
                 q = rng.uniform([0, 0, 5, 5, 0], [640, 480, 80, 40, 3.14], size=(k, 5)).round(2)
                 line = "s%d,%g,%g,%g,%g,%g\n"
                 f = d / "grasps.csv"
-                q = np.column_stack([np.arange(k) // 10, q])
+                q = np.column_stack([np.arange(k) // int(per or 1000), q])
                 f.write_text("sample,x,y,w,h,theta\n")
             elif fmt == "cornell":
                 q = rng.uniform(100, 500, size=(k, 8)).round(3)
@@ -92,7 +98,7 @@ def make_files(root: Path) -> dict[str, tuple[Path, Path]]:
             with open(f, "ab") as fh:
                 fh.write("".join(line % tuple(r) for r in q.tolist()).encode())
             pair.append(f)
-        out[fmt] = (pair[0], pair[1])
+        out[key] = (pair[0], pair[1])
     return out
 
 
@@ -103,6 +109,7 @@ def measure(tree: Path, fmt: str, tiny: Path, big: Path) -> dict:
         capture_output=True,
         text=True,
         env=env,
+        cwd=big.parent,  # not this checkout: `-c` puts the working folder first on sys.path
         check=False,
     )
     if r.returncode != 0:
@@ -122,7 +129,7 @@ def main() -> None:
             size = big.stat().st_size
             cells = []
             for _, tree in trees:
-                m = measure(tree, fmt, tiny, big)
+                m = measure(tree, fmt.partition("/")[0], tiny, big)
                 cells.append(m["error"][:14] if "error" in m else f"{m['growth'] / size:>8.1f} B/B")
             print(f"{fmt:<11} {size / 1e6:>8.1f}  " + "  ".join(f"{c:>14}" for c in cells))
 

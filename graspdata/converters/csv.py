@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv as _csv
 import io
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -125,13 +126,23 @@ def _row_lines(path: Path, n: int) -> np.ndarray:
     return lines
 
 
-def _read_frame(path: Path):
+CHUNK_ROWS = 8192  # rows parsed and checked at a time: memory follows the kept columns
+
+
+def _read_frames(path: Path) -> Iterator:
+    """The file's rows, ``CHUNK_ROWS`` at a time, every cell a string."""
     import pandas as pd
 
     try:
-        return pd.read_csv(
-            path, dtype=str, keep_default_na=False, na_filter=False, encoding="utf-8-sig"
-        )
+        with pd.read_csv(
+            path,
+            dtype=str,
+            keep_default_na=False,
+            na_filter=False,
+            encoding="utf-8-sig",
+            chunksize=CHUNK_ROWS,
+        ) as frames:
+            yield from frames
     except pd.errors.EmptyDataError:
         raise DataError("empty file", path) from None
     except UnicodeDecodeError as e:
@@ -140,18 +151,19 @@ def _read_frame(path: Path):
         raise DataError(f"malformed CSV: {e}", path) from None
 
 
-def read_file(
-    path: Path, root: Path | None = None, opts: ReadOptions | None = None
-) -> tuple[list[Sample], list[Skip]]:
-    """Rows grouped by sample in order of first appearance; a Skip (with its line) for every
-    invalid row: non-numeric or missing geometry, non-positive size, corners that disagree
-    with the parameters, an unknown label, a non-numeric score, an empty sample id."""
+def _strings(values: np.ndarray) -> np.ndarray:
+    """An object array of the same strings, each distinct one held once (sample ids and
+    images repeat on every row of their sample)."""
     import pandas as pd
 
-    path = Path(path)
-    root = path.parent if root is None else root
-    opts = opts or ReadOptions()
-    df = _read_frame(path)
+    codes, uniques = pd.factorize(values)
+    return np.asarray(uniques, dtype=object)[codes] if len(values) else values
+
+
+def _rows(df, path: Path) -> dict[str, np.ndarray]:
+    """One chunk of rows → its columns, checked: sample, image, name (strings), corners, x, y,
+    w, h, theta, label, score, ``marker`` (a sample without grasps) and ``reason`` (why a row
+    is left out, "" if kept)."""
     df.columns = [str(c).strip() for c in df.columns]
     missing = [c for c in REQUIRED if c not in df.columns]
     if missing:
@@ -182,6 +194,7 @@ def read_file(
     for c in geo_names:
         vals[c], bad = _floats(raw[c])
         flag(bad & ~marker, f"non-numeric value in column {c}")
+    del raw
     p = np.stack([vals[c] for c in PARAMS], axis=1)
     have_params = np.isfinite(p).all(axis=1)
     if all(c in vals for c in CORNER_COLUMNS):
@@ -190,6 +203,7 @@ def read_file(
     else:
         cor = np.full((n, 4, 2), np.nan)
         have_corners = np.zeros(n, dtype=bool)
+    del vals
     flag(~marker & ~have_params & ~have_corners, "missing, NaN or infinite geometry")
     # Corners where complete, else the five parameters; the file's parameters kept where
     # they agree with the corners.
@@ -214,19 +228,58 @@ def read_file(
     flag(~marker & ~((w > 0) & (h > 0)), "non-positive size (w or h <= 0)")
     known = np.isin(label_raw, list(_LABELS))
     flag(~known, "unknown label (expected positive or negative)")
-    label = label_raw != "negative"
     score, bad_score = _floats(col("score"))
     flag(bad_score, "non-numeric score")
-    name = col("name")
-    image = col("image")
+    return {
+        "sample": _strings(sample),
+        "image": _strings(col("image")),
+        "name": _strings(col("name")),
+        "corners": corners,
+        "x": x,
+        "y": y,
+        "w": w,
+        "h": h,
+        "theta": theta,
+        "label": label_raw != "negative",
+        "score": score,
+        "marker": marker,
+        "reason": _strings(reasons),
+    }
+
+
+def _cut(column: np.ndarray, rows: list[np.ndarray]) -> list[np.ndarray]:
+    return [column[r] for r in rows]
+
+
+_GRASP_FIELDS = ("corners", "x", "y", "w", "h", "theta", "label", "name", "score")
+
+
+def read_file(
+    path: Path, root: Path | None = None, opts: ReadOptions | None = None
+) -> tuple[list[Sample], list[Skip]]:
+    """Rows grouped by sample in order of first appearance; a Skip (with its line) for every
+    invalid row: non-numeric or missing geometry, non-positive size, corners that disagree
+    with the parameters, an unknown label, a non-numeric score, an empty sample id. The file
+    is parsed and checked ``CHUNK_ROWS`` rows at a time; only the kept columns grow with it."""
+    import pandas as pd
+
+    path = Path(path)
+    root = path.parent if root is None else root
+    opts = opts or ReadOptions()
+    parts = [_rows(df, path) for df in _read_frames(path)]
+    c = {k: np.concatenate([part.pop(k) for part in parts]) for k in list(parts[0])}
+    sample, image, reasons = c["sample"], c["image"], c["reason"]
+    n = len(sample)
 
     samples: list[Sample] = []
     skips: list[Skip] = []
     ids = sample.copy()
     ids[sample == ""] = None  # no id: factorize's missing value
     codes, uniques = pd.factorize(ids, use_na_sentinel=True)
+    del ids
     order = np.argsort(codes, kind="stable")
     bounds = np.searchsorted(codes[order], np.arange(len(uniques) + 1))
+    del codes
     groups = [order[bounds[k] : bounds[k + 1]] for k in range(len(uniques))]
     first_image = []
     for rows in groups:
@@ -235,20 +288,14 @@ def read_file(
         first_image.append(img)
         flag_rows = rows[(image[rows] != "") & (image[rows] != img)]
         reasons[flag_rows[reasons[flag_rows] == ""]] = "image differs from the sample's first row"
-    grasp_row = (reasons == "") & ~marker
-    for sid, rows, img in zip(uniques, groups, first_image, strict=True):
-        r = rows[grasp_row[rows]]
+    grasp_row = (reasons == "") & ~c["marker"]
+    kept = [rows[grasp_row[rows]] for rows in groups]
+    # Each column cut into its samples' pieces, then let go: the file's columns are held once.
+    pieces = {k: _cut(c.pop(k), kept) for k in _GRASP_FIELDS}
+    for i, (sid, img) in enumerate(zip(uniques, first_image, strict=True)):
         g = GraspSet(
-            corners=corners[r],
-            x=x[r],
-            y=y[r],
-            w=w[r],
-            h=h[r],
-            theta=theta[r],
-            label=label[r],
-            name=name[r],
-            score=score[r],
-            sample=np.full(r.size, "", dtype=object),
+            **{k: pieces[k][i] for k in _GRASP_FIELDS},
+            sample=np.full(kept[i].size, "", dtype=object),
         )
         img_path, skip = csv_image(path, root, opts, img, str(sid)) if img else (None, None)
         if skip:
