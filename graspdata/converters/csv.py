@@ -293,8 +293,17 @@ def read_file(
     # Each column cut into its samples' pieces, then let go: the file's columns are held once.
     pieces = {k: _cut(c.pop(k), kept) for k in _GRASP_FIELDS}
     for i, (sid, img) in enumerate(zip(uniques, first_image, strict=True)):
+        cut = {k: pieces[k][i] for k in _GRASP_FIELDS}
         g = GraspSet(
-            **{k: pieces[k][i] for k in _GRASP_FIELDS},
+            corners=cut["corners"],
+            x=cut["x"],
+            y=cut["y"],
+            w=cut["w"],
+            h=cut["h"],
+            theta=cut["theta"],
+            label=cut["label"],
+            name=cut["name"],
+            score=cut["score"],
             sample=np.full(kept[i].size, "", dtype=object),
         )
         img_path, skip = csv_image(path, root, opts, img, str(sid)) if img else (None, None)
