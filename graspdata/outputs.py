@@ -42,6 +42,25 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
+def write_new(path: Path | str, data: bytes, folders: set[str] | None = None) -> None:
+    """Write ``data`` to ``path`` plainly, for the many files of a folder that
+    :func:`staged_dir` stages: its rename makes the whole output atomic, so a temporary file,
+    mode change and rename per file would only cost time. ``folders``: parent folders already
+    made (the caller's set, updated), so that each is made once. An OSError names the file."""
+    parent = os.path.dirname(path)
+    if folders is None or parent not in folders:
+        os.makedirs(parent, exist_ok=True)
+        if folders is not None:
+            folders.add(parent)
+    try:
+        with open(path, "wb") as f:
+            f.write(data)
+    except OSError as e:
+        if e.filename is None:  # write() errors name no file
+            raise OSError(e.errno, e.strerror, str(path)) from e
+        raise
+
+
 def atomic_write_text(path: Path, text: str, newline: str = "\n") -> None:
     """Text with ``\\n`` line ends replaced by ``newline``; UTF-8, no BOM."""
     if newline != "\n":

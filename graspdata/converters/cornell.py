@@ -29,7 +29,7 @@ import numpy as np
 
 from ..dataset import Dataset, Sample
 from ..errors import Skip, UsageError
-from ..outputs import safe_join
+from ..outputs import safe_join, write_new
 from ..schema import GraspSet
 from .base import ReadOptions, WriteOptions, WriteReport, head_lines
 from .cornell_images import place_depth, place_image
@@ -189,7 +189,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         if not len(g):
             no_grasps.append(s.id)
         if pending_n >= _BATCH:
-            _flush(pending, opts.cornell_style, rep)
+            _flush(pending, opts.cornell_style, rep, made)
             pending, pending_n = [], 0
         size = s.size
         if s.image is not None:
@@ -207,7 +207,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
             elif tuple(size) != CORNELL_SIZE:
                 sizes_off.append(f"{s.id} ({size[0]}x{size[1]})")
             mapping.append((sid, s.id, _str(s.annotation), _str(s.image)))
-    _flush(pending, opts.cornell_style, rep)
+    _flush(pending, opts.cornell_style, rep, made)
     if cornell:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -222,11 +222,13 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
 _BATCH = 50_000  # rectangles formatted together (bounds the size of the joint string)
 
 
-def _flush(pending: list[tuple[str, np.ndarray, np.ndarray | None]], style: str, rep) -> None:
+def _flush(
+    pending: list[tuple[str, np.ndarray, np.ndarray | None]], style: str, rep, made: set[str]
+) -> None:
+    """Format the pending files at once and write each plainly (the output folder is staged)."""
     texts = format_many([c for _, c, _ in pending], style, [e for *_, e in pending])
     for (path, c, _), text in zip(pending, texts, strict=True):
-        with open(path, "wb") as f:
-            f.write(text.encode("ascii"))
+        write_new(path, text.encode("ascii"), made)
         rep.files += 1
         rep.grasps += len(c)
 

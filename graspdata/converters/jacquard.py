@@ -22,7 +22,7 @@ from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip
 from ..geometry import RECT_TOL, corners_from_params
 from ..imageio import encode_image, read_image
-from ..outputs import atomic_write_bytes, atomic_write_text, safe_join
+from ..outputs import atomic_write_bytes, safe_join, write_new
 from ..schema import GraspSet
 from .base import (
     TOO_LARGE,
@@ -38,7 +38,7 @@ from .base import (
 )
 from .imageinfo import PNG_SIGNATURE, image_size
 from .images import LEFT_OUT, locate, place_file
-from .numbers import plain_decimals
+from .numbers import plain_decimal_strings
 
 NAME = "jacquard"
 # What the files hold (see .protocol.Format).
@@ -225,6 +225,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
     rep = WriteReport()
     notes: set[str] = set()
     seen: set[Path] = set()
+    folders: set[str] = set()
     empty = 0
     for s in ds.samples:
         g = s.grasps
@@ -259,14 +260,14 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         deg = angles.convert(phi, "image", "jacquard")
         # 10 places: the dataset itself has at most 6; more keeps chains through other
         # formats within 1e-6 px.
-        table = plain_decimals(np.stack([g.x, g.y, deg, g.w, g.h], axis=1), 10).tolist()
-        text = "".join(";".join(row) + "\r\n" for row in table)
+        values = plain_decimal_strings(np.stack([g.x, g.y, deg, g.w, g.h], axis=1), 10)
+        text = ("%s;%s;%s;%s;%s\r\n" * len(g)) % tuple(values)
         base = _out_base(s)
         dst = safe_join(out, f"{base}{SUFFIX}")
         if dst in seen:
             raise DataError(f"two samples would both be written as {base}{SUFFIX}", src)
         seen.add(dst)
-        atomic_write_text(dst, text, newline="\n")
+        write_new(dst, text.encode("utf-8"), folders)
         rep.files += 1
         rep.grasps += len(g)
         depth_suffix = DEPTH_SUFFIXES[0]

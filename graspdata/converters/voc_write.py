@@ -18,12 +18,12 @@ import numpy as np
 from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from ..geometry import RECT_TOL
-from ..outputs import atomic_write_bytes, safe_join
+from ..outputs import safe_join, write_new
 from ..schema import GraspSet
 from .base import WriteOptions, WriteReport, source_of
 from .imageinfo import read_header
 from .images import IMAGE_EXTS, place_file
-from .numbers import plain_decimals
+from .numbers import plain_decimal_strings
 from .voc_read import DIALECTS, TWO_PI, tool_corners
 
 # What the XML files hold (see .protocol.Format); labelimg2 and rolabelimg declare these.
@@ -69,11 +69,11 @@ _HEAD = """<annotation{verified}>
 |<segmented>0</segmented>
 """
 _OBJ = """|<object>
-||<type>{type}</type>
-||<name>{name}</name>
+||<type>{}</type>
+||<name>{}</name>
 ||<pose>Unspecified</pose>
-||<truncated>{truncated}</truncated>
-||<difficult>{difficult}</difficult>
+||<truncated>{}</truncated>
+||<difficult>{}</difficult>
 """
 _RO = """||<robndbox>
 |||<cx>{}</cx>
@@ -175,7 +175,6 @@ def write(
     opts = opts or WriteOptions()
     _check_write_opts(opts, dialect)
     out = Path(out)
-    head_t, obj_t, ro_t, bb_t, end_t = _TEMPLATES[dialect]
     l2 = dialect == "labelimg2"
     deg = opts.angle_unit == "deg"
     opening_h = opts.opening_edge == "h"
@@ -183,6 +182,9 @@ def write(
     report = WriteReport()
     notes = _Notes()
     placed: dict[Path, Path] = {}
+    pending: list[tuple] = []  # samples whose numbers are formatted and files written together
+    pending_n = 0
+    folders: set[str] = set()
     # Samples written without their image keep <id>.xml: reserve those names first.
     taken = {
         safe_join(out, f"{s.id}.xml")
@@ -227,24 +229,13 @@ def write(
                 if place_file(Path(s.image), dst, opts.images):
                     report.images += 1
                 placed[dst] = Path(s.image)
-        text = _render(
-            s,
-            g,
-            p,
-            (cx, cy, w, h, a),
-            as_bb,
-            difficult,
-            truncated,
-            image_name,
-            meta,
-            dialect,
-            notes,
-            (head_t, obj_t, ro_t, bb_t, end_t),
-        )
-        data = text.encode("utf-8") if l2 else text.encode("ascii", "xmlcharrefreplace")
-        atomic_write_bytes(xml_path, data)
-        report.files += 1
-        report.grasps += len(g)
+        params = np.stack((cx, cy, w, h, a), axis=1)
+        pending.append((xml_path, s, g, p, params, as_bb, difficult, truncated, image_name, meta))
+        pending_n += len(g)
+        if pending_n >= _BATCH:
+            _flush(pending, dialect, notes, report, folders)
+            pending, pending_n = [], 0
+    _flush(pending, dialect, notes, report, folders)
 
     if notes.non_rect:
         report.notes.append(
@@ -262,6 +253,46 @@ def write(
             f"{notes.no_size} samples have no known image size: <width>/<height> written as 0"
         )
     return report
+
+
+_BATCH = 50_000  # grasps whose numbers are formatted at once (bounds the joint string)
+
+
+def _flush(pending: list[tuple], dialect: str, notes: _Notes, report: WriteReport, folders):
+    """Format the numbers of the ``pending`` samples at once, then write each one's file
+    plainly (the output folder is staged: its rename is the atomic step)."""
+    if not pending:
+        return
+    numbers = plain_decimal_strings(
+        np.concatenate([item[4] for item in pending]), DECIMALS, point=True
+    )
+    templates = _TEMPLATES[dialect]
+    at = 0
+    for xml_path, s, g, p, _, as_bb, difficult, truncated, image_name, meta in pending:
+        n = 5 * len(g)
+        text = _render(
+            s,
+            g,
+            p,
+            numbers[at : at + n],
+            as_bb,
+            difficult,
+            truncated,
+            image_name,
+            meta,
+            dialect,
+            notes,
+            templates,
+        )
+        at += n
+        data = (
+            text.encode("utf-8")
+            if dialect == "labelimg2"
+            else text.encode("ascii", "xmlcharrefreplace")
+        )
+        write_new(xml_path, data, folders)
+        report.files += 1
+        report.grasps += len(g)
 
 
 def tool_stem(image_name: str, dialect: str) -> str:
@@ -316,7 +347,7 @@ def _render(
     s: Sample,
     g: GraspSet,
     p: np.ndarray,
-    params,
+    numbers: list[str],
     as_bb,
     difficult,
     truncated,
@@ -363,31 +394,17 @@ def _render(
             depth=int(depth or 3),
         )
     ]
-    numbers = plain_decimals(np.stack(params, axis=1), DECIMALS, point=True).tolist()
+    # one template per object kind: its start, its box and its end in one format
+    ro_obj, bb_obj = obj_t + ro_t + end_t, obj_t + bb_t + end_t
     for i in range(len(g)):
         name = _name_text(g.name[i])
         name = _clean(name, notes) if name else "grasp"
         if as_bb[i]:
-            parts.append(
-                obj_t.format(
-                    type="bndbox",
-                    name=name,
-                    truncated=int(truncated[i]),
-                    difficult=int(difficult[i]),
-                )
-            )
             c = p[i]
-            parts.append(bb_t.format(int(c[0, 0]), int(c[0, 1]), int(c[2, 0]), int(c[2, 1])))
+            box: tuple = (int(c[0, 0]), int(c[0, 1]), int(c[2, 0]), int(c[2, 1]))
+            tpl, kind = bb_obj, "bndbox"
         else:
-            parts.append(
-                obj_t.format(
-                    type="robndbox",
-                    name=name,
-                    truncated=int(truncated[i]),
-                    difficult=int(difficult[i]),
-                )
-            )
-            parts.append(ro_t.format(*numbers[i]))
-        parts.append(end_t)
+            box, tpl, kind = tuple(numbers[5 * i : 5 * i + 5]), ro_obj, "robndbox"
+        parts.append(tpl.format(kind, name, int(truncated[i]), int(difficult[i]), *box))
     parts.append("</annotation>\n")
     return "".join(parts)
