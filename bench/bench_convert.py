@@ -1,14 +1,21 @@
-"""Benchmark: the whole `graspdata convert` command, and reading a Cornell-sized dataset.
+"""Benchmark: the whole `graspdata convert` command for every pair of formats, and reading a
+Cornell-sized dataset.
 
-Targets: 10,000 LabelImg2 files of ~10 grasps → Cornell with --images none at
-≥ 2,000 files/s for the whole command; reading 885 Cornell samples (~8,000 rectangles)
-in ≤ 0.5 s; and one 21 MB Cornell file (reported, no target). Run:
-`python bench/bench_convert.py [--files N]`.
+10,000 LabelImg2 files of ~10 grasps are converted to every format once; each of those is then
+converted to every other format with ``--images none``, the whole command timed (best of
+``--repeat``) and reported in samples (files) per second. Targets (on the machine that set
+them): LabelImg2 → Cornell ≥ 5,000 files/s, Cornell → LabelImg2 and Cornell → roLabelImg
+≥ 4,000 files/s; every other pair reported. With ``--old DIR`` (a folder holding an older
+``graspdata`` package, e.g. ``git archive 1ff59b1 graspdata | tar -x -C DIR``) each pair is
+also run with that tree in the same run, and the ratio printed. Also: reading 885 Cornell
+samples (~8,000 rectangles, target ≤ 0.5 s) and one 21 MB Cornell file (reported). Run:
+`python bench/bench_convert.py [--files N] [--repeat R] [--old DIR]`.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
@@ -77,10 +84,56 @@ def make_cornell(root: Path, n: int, rng: np.random.Generator) -> int:
     return total
 
 
+FORMATS = ("labelimg2", "rolabelimg", "cornell", "jacquard", "csv")
+TARGETS = {("labelimg2", "cornell"): 5000, ("cornell", "labelimg2"): 4000}
+TARGETS[("cornell", "rolabelimg")] = 4000
+REPO = Path(__file__).resolve().parents[1]
+
+
+def convert(tree: Path, src: Path, dst: Path, a: str, b: str) -> float:
+    """Seconds for one whole `graspdata convert` run with the package in ``tree``."""
+    exe = [sys.executable, "-m", "graspdata", "convert", str(src), str(dst)]
+    exe += ["--from", a, "--to", b, "--images", "none", "--json"]
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    t0 = time.perf_counter()
+    # cwd: not this checkout, which `-m` would put first on sys.path
+    subprocess.run(exe, check=True, stdout=subprocess.DEVNULL, env=env, cwd=dst.parent)
+    return time.perf_counter() - t0
+
+
+def pairs(tmp: Path, n: int, repeat: int, old: Path | None, only: set | None) -> None:
+    src = {"labelimg2": tmp / "labelimg2"}
+    for fmt in {a for a, _ in only} - {"labelimg2"} if only else FORMATS[1:]:
+        src[fmt] = tmp / f"src-{fmt}"
+        convert(REPO, src["labelimg2"], src[fmt], "labelimg2", fmt)
+    trees = [("new", REPO)] + ([("old", old)] if old else [])
+    head = "  ".join(f"{t + ' files/s':>13}" for t, _ in trees)
+    print(f"{'pair (--images none)':<24}{head}{'  new/old' if old else ''}  target")
+    k = 0
+    for a in FORMATS:
+        for b in FORMATS:
+            if a == b or (only and (a, b) not in only):
+                continue
+            rates = []
+            for _, tree in trees:
+                best = float("inf")
+                for _ in range(repeat):
+                    k += 1
+                    best = min(best, convert(tree, src[a], tmp / f"out{k}", a, b))
+                    shutil.rmtree(tmp / f"out{k}", ignore_errors=True)
+                rates.append(n / best)
+            cells = "  ".join(f"{r:>13,.0f}" for r in rates)
+            ratio = f"  {rates[0] / rates[1]:>7.2f}" if old else ""
+            target = TARGETS.get((a, b))
+            print(f"{a + ' -> ' + b:<24}{cells}{ratio}  {f'>= {target:,}' if target else ''}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--files", type=int, default=10_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--old", type=Path, help="a folder holding an older graspdata package")
+    ap.add_argument("--only", help="pairs to run, e.g. labelimg2:cornell,cornell:labelimg2")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     tmp = Path(tempfile.mkdtemp(prefix="bench_convert_"))
@@ -88,32 +141,9 @@ def main() -> None:
         src = tmp / "labelimg2"
         src.mkdir()
         grasps = make_labelimg2(src, args.files, rng)
-        exe = [
-            sys.executable,
-            "-m",
-            "graspdata",
-            "convert",
-            str(src),
-            "",
-            "--from",
-            "labelimg2",
-            "--to",
-            "cornell",
-            "--images",
-            "none",
-            "--json",
-        ]
-        best = float("inf")
-        for r in range(args.repeat):
-            exe[5] = str(tmp / f"out{r}")
-            t0 = time.perf_counter()
-            subprocess.run(exe, check=True, stdout=subprocess.DEVNULL)
-            best = min(best, time.perf_counter() - t0)
-        print(f"convert labelimg2 -> cornell, --images none: {args.files} files, {grasps} grasps")
-        print(
-            f"  whole command (best of {args.repeat}): {best:.2f} s = "
-            f"{args.files / best:,.0f} files/s (target >= 2,000)"
-        )
+        print(f"{args.files} samples, {grasps} grasps; load: {os.getloadavg()[0]:.2f} (1 min)")
+        only = {tuple(x.split(":")) for x in args.only.split(",")} if args.only else None
+        pairs(tmp, args.files, args.repeat, args.old, only)
 
         from graspdata import converters
 

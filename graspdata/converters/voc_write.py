@@ -116,10 +116,9 @@ def image_header(path: Path | None) -> tuple[int, int, int] | None:
     return hdr.width, hdr.height, 1 if hdr.channels in (1, 2) else 3
 
 
-def _xml_corners(g: GraspSet, opening_h: bool) -> np.ndarray:
+def _xml_corners(c: np.ndarray, opening_h: bool) -> np.ndarray:
     """Corners in the XML's frame: with the opening along h the XML p0→p1 is the grasp's
     last edge p3→p0 (the inverse of reading)."""
-    c = g.corners
     return np.roll(c, 1, axis=1) if opening_h else c
 
 
@@ -175,10 +174,7 @@ def write(
     opts = opts or WriteOptions()
     _check_write_opts(opts, dialect)
     out = Path(out)
-    l2 = dialect == "labelimg2"
-    deg = opts.angle_unit == "deg"
-    opening_h = opts.opening_edge == "h"
-    period = TWO_PI if l2 else np.pi
+    how = _How(dialect, opts.opening_edge == "h", opts.angle_unit == "deg")
     report = WriteReport()
     notes = _Notes()
     placed: dict[Path, Path] = {}
@@ -204,23 +200,9 @@ def write(
                     n_neg,
                 )
             )
-        g = g_all[keep]
+        g = g_all if not n_neg else g_all[keep]
         from_xml = s.meta.get("dialect") in DIALECTS
         meta = s.meta if from_xml else {}
-        was_bb, difficult, truncated = (_flags(g, k) for k in DATA)
-
-        p = _xml_corners(g, opening_h)
-        cx, cy = p[:, :, 0].mean(axis=1), p[:, :, 1].mean(axis=1)
-        e0, e1 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 1]
-        w, h = np.hypot(e0[:, 0], e0[:, 1]), np.hypot(e1[:, 0], e1[:, 1])
-        a = np.arctan2(e0[:, 1], e0[:, 0])
-        notes.non_rect += int(_rect_mismatch(p, cx, cy, w, h, a).sum())
-        a = np.mod(a, period)
-        a = np.where(a >= period, 0.0, a)
-        if deg:
-            a = np.rad2deg(a)
-        as_bb = was_bb & _integer_boxes(p)
-
         xml_path, image_name = _names(s, out, opts.images != "none", dialect, placed, taken)
         if image_name is not None:
             assert s.image is not None  # _names gives an image name only for an image
@@ -229,13 +211,12 @@ def write(
                 if place_file(Path(s.image), dst, opts.images):
                     report.images += 1
                 placed[dst] = Path(s.image)
-        params = np.stack((cx, cy, w, h, a), axis=1)
-        pending.append((xml_path, s, g, p, params, as_bb, difficult, truncated, image_name, meta))
+        pending.append((xml_path, s, g, image_name, meta))
         pending_n += len(g)
         if pending_n >= _BATCH:
-            _flush(pending, dialect, notes, report, folders)
+            _flush(pending, how, notes, report, folders)
             pending, pending_n = [], 0
-    _flush(pending, dialect, notes, report, folders)
+    _flush(pending, how, notes, report, folders)
 
     if notes.non_rect:
         report.notes.append(
@@ -258,41 +239,59 @@ def write(
 _BATCH = 50_000  # grasps whose numbers are formatted at once (bounds the joint string)
 
 
-def _flush(pending: list[tuple], dialect: str, notes: _Notes, report: WriteReport, folders):
-    """Format the numbers of the ``pending`` samples at once, then write each one's file
-    plainly (the output folder is staged: its rename is the atomic step)."""
+class _How:
+    """What a write does with every sample: the dialect, the opening edge, the angle unit."""
+
+    def __init__(self, dialect: str, opening_h: bool, deg: bool):
+        self.dialect, self.opening_h, self.deg = dialect, opening_h, deg
+        self.period = TWO_PI if dialect == "labelimg2" else np.pi
+        self.templates = head, obj, ro, bb, end = _TEMPLATES[dialect]
+        self.objects = obj + ro + end, obj + bb + end  # an object in one format each
+
+
+def _flush(pending: list[tuple], how: _How, notes: _Notes, report: WriteReport, folders):
+    """The ``pending`` samples' boxes computed and their numbers formatted at once (one array
+    for all), then each one's file written plainly (the output folder is staged: its rename
+    is the atomic step)."""
     if not pending:
         return
-    numbers = plain_decimal_strings(
-        np.concatenate([item[4] for item in pending]), DECIMALS, point=True
-    )
-    templates = _TEMPLATES[dialect]
+    gs = [g for _, _, g, _, _ in pending]
+    p = _xml_corners(np.concatenate([g.corners for g in gs]), how.opening_h)
+    was_bb, difficult, truncated = (np.concatenate([_flags(g, k) for g in gs]) for k in DATA)
+    cx, cy = p[:, :, 0].mean(axis=1), p[:, :, 1].mean(axis=1)
+    e0, e1 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 1]
+    w, h = np.hypot(e0[:, 0], e0[:, 1]), np.hypot(e1[:, 0], e1[:, 1])
+    a = np.arctan2(e0[:, 1], e0[:, 0])
+    notes.non_rect += int(_rect_mismatch(p, cx, cy, w, h, a).sum())
+    a = np.mod(a, how.period)
+    a = np.where(a >= how.period, 0.0, a)
+    if how.deg:
+        a = np.rad2deg(a)
+    as_bb = was_bb & _integer_boxes(p)
+    numbers = plain_decimal_strings(np.stack((cx, cy, w, h, a), axis=1), DECIMALS, point=True)
     at = 0
-    for xml_path, s, g, p, _, as_bb, difficult, truncated, image_name, meta in pending:
-        n = 5 * len(g)
+    for xml_path, s, g, image_name, meta in pending:
+        n = len(g)
+        cut = slice(at, at + n)
         text = _render(
             s,
             g,
-            p,
-            numbers[at : at + n],
-            as_bb,
-            difficult,
-            truncated,
+            p[cut],
+            numbers[5 * at : 5 * (at + n)],
+            (as_bb[cut], difficult[cut], truncated[cut]),
             image_name,
             meta,
-            dialect,
+            how,
             notes,
-            templates,
         )
         at += n
-        data = (
-            text.encode("utf-8")
-            if dialect == "labelimg2"
-            else text.encode("ascii", "xmlcharrefreplace")
-        )
+        if how.dialect == "labelimg2":
+            data = text.encode("utf-8")
+        else:
+            data = text.encode("ascii", "xmlcharrefreplace")
         write_new(xml_path, data, folders)
         report.files += 1
-        report.grasps += len(g)
+        report.grasps += n
 
 
 def tool_stem(image_name: str, dialect: str) -> str:
@@ -348,17 +347,17 @@ def _render(
     g: GraspSet,
     p: np.ndarray,
     numbers: list[str],
-    as_bb,
-    difficult,
-    truncated,
+    flags: tuple[np.ndarray, np.ndarray, np.ndarray],
     image_name,
     meta,
-    dialect,
+    how: _How,
     notes: _Notes,
-    templates,
 ) -> str:
-    head_t, obj_t, ro_t, bb_t, end_t = templates
-    l2 = dialect == "labelimg2"
+    """One file's text: ``p`` the XML corners of ``g``, ``numbers`` their five values each,
+    ``flags`` (written as ``<bndbox>``, difficult, truncated)."""
+    head_t, obj_t, ro_t, bb_t, end_t = how.templates
+    as_bb, difficult, truncated = flags
+    l2 = how.dialect == "labelimg2"
     size, depth = s.size, meta.get("depth")
     if size is None or depth is None:
         hdr = image_header(s.image)
@@ -394,17 +393,22 @@ def _render(
             depth=int(depth or 3),
         )
     ]
-    # one template per object kind: its start, its box and its end in one format
-    ro_obj, bb_obj = obj_t + ro_t + end_t, obj_t + bb_t + end_t
-    for i in range(len(g)):
-        name = _name_text(g.name[i])
+    ro_obj, bb_obj = how.objects
+    rows = zip(
+        g.name.tolist(),
+        as_bb.tolist(),
+        truncated.astype(int).tolist(),
+        difficult.astype(int).tolist(),
+        strict=True,
+    )
+    for i, (raw, bb, trunc, diff) in enumerate(rows):
+        name = _name_text(raw)
         name = _clean(name, notes) if name else "grasp"
-        if as_bb[i]:
+        if bb:
             c = p[i]
-            box: tuple = (int(c[0, 0]), int(c[0, 1]), int(c[2, 0]), int(c[2, 1]))
-            tpl, kind = bb_obj, "bndbox"
+            box = (int(c[0, 0]), int(c[0, 1]), int(c[2, 0]), int(c[2, 1]))
+            parts.append(bb_obj.format("bndbox", name, trunc, diff, *box))
         else:
-            box, tpl, kind = tuple(numbers[5 * i : 5 * i + 5]), ro_obj, "robndbox"
-        parts.append(tpl.format(kind, name, int(truncated[i]), int(difficult[i]), *box))
+            parts.append(ro_obj.format("robndbox", name, trunc, diff, *numbers[5 * i : 5 * i + 5]))
     parts.append("</annotation>\n")
     return "".join(parts)
