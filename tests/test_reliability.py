@@ -225,6 +225,38 @@ def test_file_size_limit_in_a_real_process(tmp_path, sample_data):
 
 
 @pytest.mark.parametrize(
+    "fmt, suffix",
+    [
+        ("labelimg2", ".xml"),
+        ("rolabelimg", ".xml"),
+        ("jacquard", "_grasps.txt"),
+        ("cornell", ".txt"),
+    ],
+)
+def test_a_failed_annotation_write_names_its_file(tmp_path, sample_data, fmt, suffix):
+    # Annotation files are written plainly inside the staged folder: a write that fails
+    # (here: over a 200-byte file-size limit) still names its file, in one line, and the
+    # staged folder goes with DST untouched.
+    def small_files() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200, 200))
+
+    r = subprocess.run(
+        [sys.executable, "-m", "graspdata", "convert", sample_data / "cornell", tmp_path / "out"]
+        + ["--to", fmt, "--images", "none"],
+        capture_output=True,
+        text=True,
+        preexec_fn=small_files,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        timeout=120,
+    )
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 1 and len(lines) == 1 and "File too large" in lines[0], r.stderr
+    named = lines[0].removeprefix("error: ").split(":")[0]
+    assert named.endswith(suffix) and ".out.partial-" in named, lines[0]
+    assert leftovers(tmp_path) == [] and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
     "make, expect",
     [
         (lambda t: t / ("n" * 300), "File name too long"),

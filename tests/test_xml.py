@@ -27,7 +27,7 @@ from graspdata import converters
 from graspdata.cli import main
 from graspdata.converters import labelimg2, rolabelimg, voc_read, voc_write, xmlsafe
 from graspdata.converters.base import ReadOptions, WriteOptions
-from graspdata.converters.numbers import plain_decimals
+from graspdata.converters.numbers import plain_decimal_strings, plain_decimals
 from graspdata.dataset import Dataset, Sample
 from graspdata.errors import DataError, Skip
 from graspdata.schema import GraspSet
@@ -612,6 +612,49 @@ def test_numbers_plain_decimal(tmp_path):
         "0.333333",
         "-2.0",
     ]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.floats(allow_nan=False, allow_infinity=False, min_value=-1e15, max_value=1e15)
+        | st.sampled_from([0.0, -0.0, 5e-11, -5e-11, 157.0, 0.1, 2.5e-7]),
+        max_size=40,
+    ),
+    st.integers(0, 10),
+    st.booleans(),
+)
+def test_all_values_formatted_at_once_are_each_values_own_decimal(values, places, point):
+    # the reference: each value on its own, Python's fixed-point format, zeros trimmed by hand
+    def one(v: float) -> str:
+        t = f"{round(v, places) + 0.0:.{places}f}"  # + 0.0: -0.0 is 0.0
+        if "." in t:
+            t = t.rstrip("0")
+            return (t + "0" if point else t[:-1]) if t.endswith(".") else t
+        return t + ".0" if point else t
+
+    assert plain_decimal_strings(values, places, point) == [one(v) for v in values]
+
+
+def test_batches_of_samples_write_the_same_files(tmp_path, monkeypatch):
+    # Samples of 3 grasps (rotated, axis-aligned, difficult) written in batches of 4 grasps
+    # (the numbers of several samples formatted together, split across files) and in one.
+    objs = one_ro(10, 20, 30, 8, 0.5) + [("bndbox", "b", ["1", "2", "11", "9"], 1)]
+    objs += one_ro(100.25, 7, 3, 2, 3.5, name="n")
+    samples = [
+        replace(read_one(write_xml(tmp_path, f"s{i}.xml", objs))[0], id=f"s{i}") for i in range(5)
+    ]
+    for d in ("labelimg2", "rolabelimg"):
+        for opening in ("w", "h"):
+            o = WriteOptions(images="none", opening_edge=opening)
+            voc_write.write(Dataset(samples), tmp_path / f"one-{d}-{opening}", o, dialect=d)
+            monkeypatch.setattr(voc_write, "_BATCH", 4)
+            voc_write.write(Dataset(samples), tmp_path / f"many-{d}-{opening}", o, dialect=d)
+            monkeypatch.undo()
+            for i in range(5):
+                one = (tmp_path / f"one-{d}-{opening}" / f"s{i}.xml").read_bytes()
+                many = (tmp_path / f"many-{d}-{opening}" / f"s{i}.xml").read_bytes()
+                assert one == many and one.count(b"<object>") == 3
 
 
 def test_verified_attribute(tmp_path, corpus):

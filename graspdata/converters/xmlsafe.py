@@ -110,7 +110,7 @@ def iterparse(path: Path, root: str, children: tuple[str, ...]) -> Iterator[etre
             chunk = f.read(CHUNK)
             if len(chunk) < CHUNK:
                 top = _parse_bytes(chunk, path)
-                _root(top, root, path)
+                _check_tag(top, root, path)
                 yield top
                 yield from (c for c in top if c.tag in children)
                 return
@@ -165,9 +165,13 @@ def _root(el: etree._Element, tag: str, path: Path) -> etree._Element:
     """``el``'s document root, checked: its DOCTYPE and its tag."""
     top = el.getroottree().getroot()
     _check_doctype(top, path)
+    _check_tag(top, tag, path)
+    return top
+
+
+def _check_tag(top: etree._Element, tag: str, path: Path) -> None:
     if top.tag != tag:
         raise DataError(f"root element is <{top.tag}>, not <{tag}>", path, top.sourceline)
-    return top
 
 
 def _check_head(data: bytes, whole: bool, path: Path) -> None:
