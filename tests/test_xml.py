@@ -1244,6 +1244,13 @@ def test_a_file_larger_than_a_chunk_reads_as_the_whole_tree(tmp_path):
         (objs[1200].find("robndbox/cx").sourceline, "<robndbox> <cx> is empty, not a number")
     ]
     assert s.size == (640, 480) and s.meta["folder"] == "f" and s.meta["filename"] == "img.png"
+    for encoding in ("utf-16-le BOM", "utf-32 BOM", "latin-1"):  # the same, streamed, in these
+        q = tmp_path / "enc.xml"
+        q.write_bytes(ENCODINGS[encoding](p.read_text()))
+        t, t_skips = read_one(q)
+        assert np.array_equal(t.grasps.corners, s.grasps.corners), encoding
+        shift = encoding == "latin-1"  # its XML declaration is one more line
+        assert [k.line for k in t_skips] == [k.line + shift for k in skips], encoding
 
 
 @pytest.mark.parametrize("encoding", ["utf-8", "utf-16-le BOM", "utf-32 BOM", "utf-7"])

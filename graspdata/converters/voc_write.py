@@ -245,7 +245,8 @@ class _How:
     def __init__(self, dialect: str, opening_h: bool, deg: bool):
         self.dialect, self.opening_h, self.deg = dialect, opening_h, deg
         self.period = TWO_PI if dialect == "labelimg2" else np.pi
-        self.templates = head, obj, ro, bb, end = _TEMPLATES[dialect]
+        self.templates = _TEMPLATES[dialect]
+        _, obj, ro, bb, end = self.templates
         self.objects = obj + ro + end, obj + bb + end  # an object in one format each
 
 
