@@ -114,14 +114,13 @@ def pairs(tmp: Path, n: int, repeat: int, old: Path | None, only: set | None) ->
         for b in FORMATS:
             if a == b or (only and (a, b) not in only):
                 continue
-            rates = []
-            for _, tree in trees:
-                best = float("inf")
-                for _ in range(repeat):
+            best = [float("inf")] * len(trees)
+            for _ in range(repeat):  # the trees take turns, so that a load change hits both
+                for i, (_, tree) in enumerate(trees):
                     k += 1
-                    best = min(best, convert(tree, src[a], tmp / f"out{k}", a, b))
+                    best[i] = min(best[i], convert(tree, src[a], tmp / f"out{k}", a, b))
                     shutil.rmtree(tmp / f"out{k}", ignore_errors=True)
-                rates.append(n / best)
+            rates = [n / t for t in best]
             cells = "  ".join(f"{r:>13,.0f}" for r in rates)
             ratio = f"  {rates[0] / rates[1]:>7.2f}" if old else ""
             target = TARGETS.get((a, b))
