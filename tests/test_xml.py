@@ -27,7 +27,7 @@ from graspdata import converters
 from graspdata.cli import main
 from graspdata.converters import labelimg2, rolabelimg, voc_read, voc_write, xmlsafe
 from graspdata.converters.base import ReadOptions, WriteOptions
-from graspdata.converters.numbers import plain_decimals
+from graspdata.converters.numbers import plain_decimal_strings, plain_decimals
 from graspdata.dataset import Dataset, Sample
 from graspdata.errors import DataError, Skip
 from graspdata.schema import GraspSet
@@ -614,6 +614,49 @@ def test_numbers_plain_decimal(tmp_path):
     ]
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.floats(allow_nan=False, allow_infinity=False, min_value=-1e15, max_value=1e15)
+        | st.sampled_from([0.0, -0.0, 5e-11, -5e-11, 157.0, 0.1, 2.5e-7]),
+        max_size=40,
+    ),
+    st.integers(0, 10),
+    st.booleans(),
+)
+def test_all_values_formatted_at_once_are_each_values_own_decimal(values, places, point):
+    # the reference: each value on its own, Python's fixed-point format, zeros trimmed by hand
+    def one(v: float) -> str:
+        t = f"{round(v, places) + 0.0:.{places}f}"  # + 0.0: -0.0 is 0.0
+        if "." in t:
+            t = t.rstrip("0")
+            return (t + "0" if point else t[:-1]) if t.endswith(".") else t
+        return t + ".0" if point else t
+
+    assert plain_decimal_strings(values, places, point) == [one(v) for v in values]
+
+
+def test_batches_of_samples_write_the_same_files(tmp_path, monkeypatch):
+    # Samples of 3 grasps (rotated, axis-aligned, difficult) written in batches of 4 grasps
+    # (the numbers of several samples formatted together, split across files) and in one.
+    objs = one_ro(10, 20, 30, 8, 0.5) + [("bndbox", "b", ["1", "2", "11", "9"], 1)]
+    objs += one_ro(100.25, 7, 3, 2, 3.5, name="n")
+    samples = [
+        replace(read_one(write_xml(tmp_path, f"s{i}.xml", objs))[0], id=f"s{i}") for i in range(5)
+    ]
+    for d in ("labelimg2", "rolabelimg"):
+        for opening in ("w", "h"):
+            o = WriteOptions(images="none", opening_edge=opening)
+            voc_write.write(Dataset(samples), tmp_path / f"one-{d}-{opening}", o, dialect=d)
+            monkeypatch.setattr(voc_write, "_BATCH", 4)
+            voc_write.write(Dataset(samples), tmp_path / f"many-{d}-{opening}", o, dialect=d)
+            monkeypatch.undo()
+            for i in range(5):
+                one = (tmp_path / f"one-{d}-{opening}" / f"s{i}.xml").read_bytes()
+                many = (tmp_path / f"many-{d}-{opening}" / f"s{i}.xml").read_bytes()
+                assert one == many and one.count(b"<object>") == 3
+
+
 def test_verified_attribute(tmp_path, corpus):
     s, _ = read_one(corpus / "rolabelimg/roLabelImg-demo/demo.xml")  # verified="yes"
     for d in ("labelimg2", "rolabelimg"):
@@ -1173,6 +1216,83 @@ def test_xinclude_is_refused_and_never_followed(tmp_path, encoding):
     with pytest.raises(DataError, match="XInclude") as e:
         read_one(p)
     assert e.value.file == str(p) and e.value.line == 11 and _untouched(secret)
+
+
+# -- files larger than one chunk are streamed: the same grasps, skips, lines and refusals ----
+def _many(n: int, bad_at: int | None = None):
+    """n rotated objects with distinct values; the one at ``bad_at`` has an empty <cx>."""
+    objs = [
+        ("robndbox", f"g{i}", [f"{i % 600}.5", "7.25", "3", "2", f"{i % 300 / 100}"], 0)
+        for i in range(n)
+    ]
+    if bad_at is not None:
+        objs[bad_at][2][0] = ""
+    return objs
+
+
+def test_a_file_larger_than_a_chunk_reads_as_the_whole_tree(tmp_path):
+    p = write_xml(tmp_path, "big.xml", _many(1500, bad_at=1200))
+    assert p.stat().st_size > 4 * xmlsafe.CHUNK
+    s, skips = read_one(p)
+    # the expectation from lxml's own whole-tree parse of the file
+    objs = etree.parse(str(p)).getroot().findall("object")
+    good = [o for o in objs if o.find("robndbox/cx").text]
+    assert list(s.grasps.name) == [o.find("name").text for o in good]
+    assert s.grasps.x.tolist() == [float(o.find("robndbox/cx").text) for o in good]
+    assert s.grasps.theta.tolist() == [float(o.find("robndbox/angle").text) for o in good]
+    assert [(k.line, k.reason) for k in skips] == [
+        (objs[1200].find("robndbox/cx").sourceline, "<robndbox> <cx> is empty, not a number")
+    ]
+    assert s.size == (640, 480) and s.meta["folder"] == "f" and s.meta["filename"] == "img.png"
+    for encoding in ("utf-16-le BOM", "utf-32 BOM", "latin-1"):  # the same, streamed, in these
+        q = tmp_path / "enc.xml"
+        q.write_bytes(ENCODINGS[encoding](p.read_text()))
+        t, t_skips = read_one(q)
+        assert np.array_equal(t.grasps.corners, s.grasps.corners), encoding
+        shift = encoding == "latin-1"  # its XML declaration is one more line
+        assert [k.line for k in t_skips] == [k.line + shift for k in skips], encoding
+
+
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-16-le BOM", "utf-32 BOM", "utf-7"])
+@pytest.mark.parametrize("kind", ["external entity", "external DTD", "billion laughs"])
+def test_a_large_hostile_file_is_refused_alike(tmp_path, kind, encoding):
+    secret = _bait(tmp_path)
+    body = xml_text(_many(400) + one_ro(5, 5, 2, 2, 0, name="N"))
+    ref = "&lol9;" if kind == "billion laughs" else "&xxe;"
+    p = tmp_path / "x.xml"
+    doctype = _doctypes(secret)[kind]
+    p.write_bytes(ENCODINGS[encoding](doctype + "\n" + body.replace("<name>N</name>", ref)))
+    assert p.stat().st_size > xmlsafe.CHUNK
+    why = "DOCTYPE with an internal or external subset|entity amplification factor exceeded"
+    with pytest.raises(DataError, match=why) as e:
+        read_one(p)
+    assert e.value.file == str(p) and _untouched(secret)
+
+
+def test_a_large_file_names_the_line_of_its_late_faults(tmp_path):
+    text = xml_text(_many(800) + one_ro(5, 5, 2, 2, 0, name="N"))
+    line = text.count("\n", 0, text.index("<name>N</name>")) + 1
+    cases = {
+        "&xxe;": "XML syntax error: Entity 'xxe' not defined",
+        '<xi:include xmlns:xi="http://www.w3.org/2001/XInclude" href="/etc/passwd"/>': "XInclude",
+        "<name>N</nam>": "XML syntax error: Opening and ending tag mismatch",
+    }
+    for i, (repl, why) in enumerate(cases.items()):
+        p = tmp_path / f"{i}.xml"
+        p.write_text(text.replace("<name>N</name>", repl))
+        assert p.stat().st_size > 2 * xmlsafe.CHUNK
+        with pytest.raises(DataError, match=why) as e:
+            read_one(p)
+        assert (e.value.file, e.value.line) == (str(p), line)
+    p = tmp_path / "root.xml"
+    p.write_text(text.replace("annotation>", "notes>").replace("<annotation", "<notes"))
+    with pytest.raises(DataError, match="root element is <notes>, not <annotation>"):
+        read_one(p)
+    # a root whose first chunk holds no element the reader looks for
+    p.write_text("<notes>\n" + "<junk>x</junk>\n" * 9000 + "</notes>\n")
+    with pytest.raises(DataError, match="root element is <notes>, not <annotation>") as e:
+        read_one(p)
+    assert e.value.line == 1
 
 
 def test_bad_size_value(tmp_path):
