@@ -129,6 +129,14 @@ def png(data: bytes, alt: str) -> str:
     return f'<img src="{uri}" alt="{escape(alt)}" class="thumb">'
 
 
+def jpeg_uri(image, quality: int = 80) -> str:
+    """An RGB uint8 image as a ``data:image/jpeg;base64,`` URI."""
+    from .imageio import encode_image
+
+    data = encode_image(image, ".jpg", quality=quality)
+    return "data:image/jpeg;base64," + base64.b64encode(data).decode("ascii")
+
+
 def tile(uri: str, caption: str, attrs: dict[str, str]) -> str:
     """A gallery tile; ``attrs`` become ``data-`` attributes (for filtering)."""
     data = "".join(f' data-{k}="{escape(v)}"' for k, v in attrs.items())

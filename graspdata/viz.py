@@ -10,6 +10,7 @@ drawn without antialiasing, so every drawn pixel has exactly its colour (text is
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +29,7 @@ BLUE = (0, 0, 255)
 YELLOW = (255, 255, 0)
 MAGENTA = (255, 0, 255)
 GREY = (150, 150, 150)
+CYAN = (0, 255, 255)
 BLANK = (64, 64, 64)
 OUTLINE = (0, 0, 0)
 HOLE = (255, 255, 255)  # depth without a reading: outside every colour of the depth map
@@ -60,6 +62,7 @@ NEGATIVE = Style(jaw=MAGENTA, opening=GREY, centre=GREY)
 GROUND_TRUTH = Style(jaw=BLUE, opening=BLUE, centre=BLUE, jaw_width=2)
 PREDICTION = Style(jaw=RED, opening=RED, centre=RED, jaw_width=2)
 CORRECT = Style(jaw=GREEN, opening=GREEN, centre=GREEN, jaw_width=2)
+HIGHLIGHT = Style(jaw=CYAN, opening=CYAN, centre=CYAN, jaw_width=3, opening_width=3)
 
 
 def _one(colour: RGB) -> Style:
@@ -363,14 +366,18 @@ def render(
     depth: bool = True,
     rule: Rule = Rule(),
     width: int | None = None,
+    size: int | None = None,
+    highlight: Sequence[int] = (),
     image: np.ndarray | None = None,
 ) -> Picture:
     """The sample's picture: its grasps (positives and, if asked, negatives), or with
     ``preds`` its positives as ground truth and its ``top`` predictions coloured by ``rule``
     (judged at full size). ``max_grasps``: at most this many of each kind (:func:`spread`).
     ``depth``: a depth panel at the right where the sample has a depth file. ``width``: the
-    picture resized to this many px wide before drawing (lines stay crisp). ``image``: draw
-    on this RGB array instead of the sample's file."""
+    picture resized to this many px wide before drawing (lines stay crisp); ``size``: fitted
+    into this many px on its longest side, never enlarged. ``highlight``: indices of the
+    sample's grasps drawn over the rest in HIGHLIGHT. ``image``: draw on this RGB array
+    instead of the sample's file."""
     import cv2
 
     pal = PALETTES[palette]
@@ -406,16 +413,20 @@ def render(
         title += "  " + (caption[0].split(" ", 1)[1] if len(best) else "no prediction")
         if len(spread(pos, max_grasps)) < len(pos):
             caption.append(f"{max_grasps} of {len(pos)} ground-truth grasps shown")
+    if len(highlight):
+        layers.append((g[np.asarray(highlight, np.int64)], HIGHLIGHT))
     panel, rng = (None, None) if d is None else depth_colours(d, pal.hole)
     if rng is not None:
         caption.append(f"depth {rng[0]:.3g} (near) to {rng[1]:.3g} (far), holes white")
-    s = 1.0
-    if width is not None:
-        s = width / (image.shape[1] * (1 if panel is None else 2))
-        size = (max(1, round(image.shape[1] * s)), max(1, round(image.shape[0] * s)))
-        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    full_w = image.shape[1] * (1 if panel is None else 2)
+    s = 1.0 if width is None else width / full_w
+    if size is not None:
+        s = min(s, size / max(image.shape[0], full_w))
+    if s != 1.0:
+        dims = (max(1, round(image.shape[1] * s)), max(1, round(image.shape[0] * s)))
+        image = cv2.resize(image, dims, interpolation=cv2.INTER_AREA)
         if panel is not None:
-            panel = cv2.resize(panel, size, interpolation=cv2.INTER_NEAREST)
+            panel = cv2.resize(panel, dims, interpolation=cv2.INTER_NEAREST)
     for layer, style in layers:
         st = scaled(style, image.shape)
         image = draw_grasps(image, layer, st, scale=s)
@@ -424,6 +435,7 @@ def render(
     out = image if panel is None else np.hstack([image, panel])
     has_neg = negatives and preds is None and bool(len(g.negatives()))
     legend = _legend_of(pal, preds is not None, has_neg, panel is not None)
+    legend += [("highlighted", HIGHLIGHT.jaw)] if len(highlight) else []
     return Picture(out, title, caption, legend, correct, panel is not None, why, notes)
 
 

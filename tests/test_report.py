@@ -19,8 +19,9 @@ from conftest import gs, run
 
 from graspdata import converters, predictions
 from graspdata.dataset import Sample
+from graspdata.jobs.report import THUMB
 from graspdata.schema import GraspSet
-from graspdata.thumbs import CORRECT, CYAN, WRONG, annotated, scored
+from graspdata.viz import CORRECT, HIGHLIGHT, PREDICTION, Rule, render
 
 
 def jittered(data: Path, out: Path, seed: int = 0) -> Path:
@@ -220,34 +221,47 @@ def _colour(img: np.ndarray, rgb) -> np.ndarray:
     return (img == np.array(rgb, np.uint8)).all(axis=-1)
 
 
+def _thumb(sample: Sample, preds: GraspSet | None = None, **kw) -> np.ndarray:
+    """The picture the report draws (viz's, fitted into THUMB px, no depth panel)."""
+    return render(sample, preds, size=THUMB, depth=False, **kw).image
+
+
 def test_highlighted_grasps_are_drawn_over_the_others():
     g = gs((50, 50, 40, 20, 0.0), (150, 50, 40, 20, 0.0))
-    plain = annotated(_blank_sample(g)).image
-    hi = annotated(_blank_sample(g), (1,)).image
-    assert not _colour(plain, CYAN).any()
-    ys, xs = np.nonzero(_colour(hi, CYAN))
+    plain = _thumb(_blank_sample(g))
+    hi = _thumb(_blank_sample(g), highlight=(1,))
+    assert not _colour(plain, HIGHLIGHT.jaw).any()
+    ys, xs = np.nonzero(_colour(hi, HIGHLIGHT.jaw))
     # only around grasp 1: x in 130..170, y in 40..60 (3 px lines)
     assert xs.min() >= 127 and xs.max() <= 173 and ys.min() >= 37 and ys.max() <= 63
 
 
 def test_thumbnails_shrink_before_drawing():
     g = gs((500, 250, 200, 100, 0.0))
-    pic = annotated(Sample("s", g, size=(1000, 500)), (0,))
-    assert pic.image.shape == (160, 320, 3) and pic.scale == pytest.approx(0.32)
-    ys, xs = np.nonzero(_colour(pic.image, CYAN))
+    img = _thumb(Sample("s", g, size=(1000, 500)), highlight=(0,))
+    assert img.shape == (160, 320, 3)  # 1000×500 fitted into 320 px: scale 0.32
+    ys, xs = np.nonzero(_colour(img, HIGHLIGHT.jaw))
     assert xs.min() >= 0.32 * 400 - 2 and xs.max() <= 0.32 * 600 + 2  # drawn at the new scale
+
+
+def test_small_images_are_not_enlarged():
+    img = _thumb(Sample("s", gs((50, 50, 40, 20, 0.0)), size=(200, 100)))
+    assert img.shape == (100, 200, 3)
 
 
 def test_scored_colours_predictions_by_correctness():
     gt = _blank_sample(gs((50, 50, 40, 20, 0.0)))
     preds = gs((150, 50, 40, 20, 0.0), (50, 50, 40, 20, 0.0), score=[0.9, 0.5])
-    both = scored(gt, preds, correct_rank=2, top=2).image
+    both = _thumb(gt, preds, top=2)
     ys, xs = np.nonzero(_colour(both, CORRECT.jaw))
     assert xs.max() < 100  # the correct one is the second-ranked, on the ground truth
-    ys, xs = np.nonzero(_colour(both, WRONG.jaw))
+    ys, xs = np.nonzero(_colour(both, PREDICTION.jaw))
     assert xs.min() > 100
-    none = scored(gt, preds, correct_rank=0, top=1).image
-    assert not _colour(none, CORRECT.jaw).any() and _colour(none, WRONG.jaw).any()
+    none = _thumb(gt, preds, top=1)
+    assert not _colour(none, CORRECT.jaw).any() and _colour(none, PREDICTION.jaw).any()
+    # a stricter rule turns the exact one wrong too (IoU 1 is not above 1)
+    strict = _thumb(gt, preds, top=2, rule=Rule(iou=1.0))
+    assert not _colour(strict, CORRECT.jaw).any()
 
 
 def _error_line(output: str) -> str:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import converters, htmlpage, plots, qa, scoring, thumbs
+from .. import converters, htmlpage, plots, qa, scoring, viz
 from ..converters.base import ReadOptions
 from ..dataset import Dataset, Sample
 from ..errors import UsageError
@@ -28,6 +28,13 @@ from .score import score as run_score
 ROWS_PER_IMAGE = 10  # table rows and problem lines per allowed thumbnail
 ANGLES_DEG = (5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 45.0, 60.0, 90.0)
 IOUS = tuple(round(0.05 * i, 2) for i in range(1, 19))  # 0.05 … 0.90
+THUMB = 320  # px: the longest side of a thumbnail
+
+
+def _picture(sample: Sample, preds: GraspSet | None = None, **kw) -> str:
+    """A thumbnail of the sample (:func:`graspdata.viz.render`, no depth panel) as a URI."""
+    pic = viz.render(sample, preds, size=THUMB, depth=False, **kw)
+    return htmlpage.jpeg_uri(pic.image)
 
 
 @dataclass(frozen=True)
@@ -207,7 +214,7 @@ def _problems(problems, shown, by_id: dict[str, Sample], budget: int, tick) -> s
 
 
 def _thumb(sample: Sample, highlight: tuple[int, ...], tick) -> str:
-    uri = thumbs.annotated(sample, highlight).uri()
+    uri = _picture(sample, highlight=highlight)
     tick()
     return f'<img class="thumb" src="{uri}" alt="{htmlpage.escape(sample.id)}">'
 
@@ -223,7 +230,7 @@ def _gallery(ds: Dataset, samples: list[Sample], problems, tick) -> str:
         codes = sorted(codes_of.get(s.id, ()))
         caption = f"{s.id} ({len(s.grasps)} grasps)"
         attrs = {"id": s.id, "names": " ".join(names), "problems": " ".join(codes)}
-        tiles.append(htmlpage.tile(thumbs.annotated(s).uri(), caption, attrs))
+        tiles.append(htmlpage.tile(_picture(s), caption, attrs))
         tick()
     all_codes = sorted({p.code for p in problems if p.sample is not None})
     options = "".join(f'<option value="{c}">{c}</option>' for c in all_codes)
@@ -303,12 +310,13 @@ def _scores(sc, so: ScoreOptions, ds: Dataset, failures: list[int], budget: int,
 def _failure_gallery(sc, so: ScoreOptions, ds: Dataset, failures: list[int], tick) -> str:
     m = sc.metric
     by_id = {x.id: x for x in ds.samples}
+    rule = viz.Rule(so.iou_threshold, math.radians(so.angle_deg), so.iou_mode)
     tiles = []
     for i in failures:
         sid = m.ids[i]
         pred = sc.preds.get(sid, GraspSet.empty())
         n_top = len(pred) if so.top_k is None else so.top_k
-        pic = thumbs.scored(by_id[sid], pred, int(m.first_correct[i]), n_top)
+        uri = _picture(by_id[sid], pred, top=n_top, rule=rule)
         iou, err = m.top1_iou[i], math.degrees(m.top1_angle_error[i])
         if not len(pred):
             caption = f"{sid}: no prediction"
@@ -316,7 +324,7 @@ def _failure_gallery(sc, so: ScoreOptions, ds: Dataset, failures: list[int], tic
             caption = f"{sid}: no positive ground truth"
         else:
             caption = f"{sid}: top-1 IoU {iou:.2f}, angle error {err:.0f}°"
-        tiles.append(htmlpage.tile(pic.uri(), caption, {"id": sid}))
+        tiles.append(htmlpage.tile(uri, caption, {"id": sid}))
         tick()
     n_fail = int((~m.correct).sum())
     body = htmlpage.note(
