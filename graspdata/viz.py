@@ -169,8 +169,8 @@ def load_rgb(sample: Sample) -> tuple[np.ndarray, str | None]:
     return np.full((max(h, 1), max(w, 1), 3), BLANK, np.uint8), why
 
 
-def top_predictions(preds: GraspSet, k: int) -> GraspSet:
-    """The ``k`` highest-scoring predictions, ranked as :func:`graspdata.scoring.score`
+def top_predictions(preds: GraspSet, k: int | None) -> GraspSet:
+    """The ``k`` highest-scoring predictions (None: all), ranked as :func:`graspdata.scoring.score`
     ranks them (NaN scores last; ties in file order)."""
     return preds[scoring.rank_order(preds.score)[:k]]
 
@@ -359,7 +359,7 @@ def render(
     sample: Sample,
     preds: GraspSet | None = None,
     *,
-    top: int = 1,
+    top: int | None = 1,
     negatives: bool = True,
     palette: str = "default",
     max_grasps: int | None = None,
@@ -371,13 +371,13 @@ def render(
     image: np.ndarray | None = None,
 ) -> Picture:
     """The sample's picture: its grasps (positives and, if asked, negatives), or with
-    ``preds`` its positives as ground truth and its ``top`` predictions coloured by ``rule``
-    (judged at full size). ``max_grasps``: at most this many of each kind (:func:`spread`).
-    ``depth``: a depth panel at the right where the sample has a depth file. ``width``: the
-    picture resized to this many px wide before drawing (lines stay crisp); ``size``: fitted
-    into this many px on its longest side, never enlarged. ``highlight``: indices of the
-    sample's grasps drawn over the rest in HIGHLIGHT. ``image``: draw on this RGB array
-    instead of the sample's file."""
+    ``preds`` its positives as ground truth and its ``top`` predictions (None: all) coloured
+    by ``rule`` (judged at full size). ``max_grasps``: at most this many of each kind
+    (:func:`spread`). ``depth``: a depth panel at the right where the sample has a depth
+    file. ``width``: the picture resized to this many px wide before drawing (lines stay
+    crisp); ``size``: fitted into this many px on its longest side, never enlarged.
+    ``highlight``: indices of the sample's grasps drawn over the rest in HIGHLIGHT.
+    ``image``: draw on this RGB array instead of the sample's file."""
     import cv2
 
     pal = PALETTES[palette]

@@ -335,3 +335,96 @@ def read_options(fn: Callable) -> Callable:
     for option in reversed(options):
         wrapper = option(wrapper)
     return wrapper
+
+
+def _top_k(ctx, param, value: str) -> int | None:
+    v = str(value).strip().lower()
+    if v == "all":
+        return None
+    try:
+        k = int(v)
+    except ValueError:
+        k = 0
+    if k < 1:
+        raise click.BadParameter(f"{value!r}: give a whole number ≥ 1 or 'all'")
+    return k
+
+
+def rule_options(fn: Callable) -> Callable:
+    """The scoring rule of :func:`graspdata.scoring.score`, the same flags and help in every
+    command that judges predictions: ``iou_threshold``, ``angle_deg``, ``top_k`` (None for
+    'all'), ``iou_mode`` and ``default_jaw``."""
+    from .. import scoring
+    from ..iou import IOU_MODES
+
+    options = [
+        click.option(
+            "--iou",
+            "iou_threshold",
+            type=click.FloatRange(0, 1, max_open=True),
+            default=scoring.IOU_THRESHOLD,
+            show_default=True,
+            help="A prediction is correct when its IoU with a positive ground truth is above "
+            "this (strictly).",
+        ),
+        click.option(
+            "--angle",
+            "angle_deg",
+            type=click.FloatRange(0, 90),
+            default=30.0,
+            show_default=True,
+            help="... and its angle differs from that ground truth's by at most this many "
+            "degrees (mod 180°, inclusive).",
+        ),
+        click.option(
+            "--top-k",
+            default="1",
+            show_default=True,
+            metavar="K|all",
+            callback=_top_k,
+            help="An image is correct when any of its K best-scored predictions is ('all': "
+            "any); pictures show these K. Without scores, file order ranks.",
+        ),
+        click.option(
+            "--iou-mode",
+            type=click.Choice(IOU_MODES),
+            default="exact",
+            show_default=True,
+            help="exact: polygon IoU. raster: count integer pixel points inside or on each "
+            "rectangle from 0 up, as the GG-CNN / GR-ConvNet evaluation does (for comparing "
+            "with their numbers).",
+        ),
+        click.option(
+            "--default-jaw",
+            type=click.FloatRange(0, min_open=True),
+            metavar="RATIO",
+            help="Predictions may omit h: use h = RATIO·w (the GG-CNN family uses 0.5).",
+        ),
+    ]
+    for option in reversed(options):
+        fn = option(fn)
+    return fn
+
+
+def pred_options(fn: Callable) -> Callable:
+    """How a predictions argument is read and matched: ``pred_format`` and
+    ``ignore_unknown``."""
+    from .. import converters
+
+    options = [
+        click.option(
+            "--pred-format",
+            type=click.Choice(["json", "maps", *converters.FORMATS]),
+            help="Format of the predictions (default: json for a .json file, maps for .npz "
+            "output maps of the GG-CNN family, else detected like a dataset).",
+        ),
+        click.option(
+            "--ignore-unknown",
+            is_flag=True,
+            help="Warn about (instead of failing on) predictions for images not in the ground "
+            "truth.",
+        ),
+    ]
+    for option in reversed(options):
+        fn = option(fn)
+    return fn

@@ -6,11 +6,9 @@ from pathlib import Path
 
 import click
 
-from .. import scoring
 from ..converters.base import ReadOptions
-from ..iou import IOU_MODES
 from ..viz import PALETTES
-from .common import echo_json, handle_errors, json_option, progress_of, say
+from .common import echo_json, handle_errors, json_option, progress_of, rule_options, say
 from .qa import data_options
 
 
@@ -33,46 +31,8 @@ from .qa import data_options
     help='Predictions: the JSON file of docs/score.md ({"predictions": [{"image", "grasps"}]}) '
     "or a dataset folder; ground truth is drawn blue, the top predictions red.",
 )
-@click.option(
-    "--default-jaw",
-    type=click.FloatRange(0, min_open=True),
-    default=None,
-    help="With --preds: h = RATIO·w for predictions without h (GG-CNN uses 0.5).",
-)
-@click.option(
-    "--top-k",
-    "top_k",
-    type=click.IntRange(1),
-    default=1,
-    show_default=True,
-    help="With --preds: how many of the best-scoring predictions to draw (and to judge, as "
-    "score --top-k does).",
-)
+@rule_options
 @click.option("--top", "top_alias", type=click.IntRange(1), hidden=True)  # the old name
-@click.option(
-    "--iou",
-    "iou_threshold",
-    type=click.FloatRange(0, 1, max_open=True),
-    default=scoring.IOU_THRESHOLD,
-    show_default=True,
-    help="With --preds: a prediction is correct (drawn in the 'correct' colour) when its IoU "
-    "with a positive ground truth is above this, as for score.",
-)
-@click.option(
-    "--angle",
-    "angle_deg",
-    type=click.FloatRange(0, 90),
-    default=30.0,
-    show_default=True,
-    help="... and its angle is within this many degrees of it (mod 180°), as for score.",
-)
-@click.option(
-    "--iou-mode",
-    type=click.Choice(IOU_MODES),
-    default="exact",
-    show_default=True,
-    help="With --preds: how IoU is computed, as for score.",
-)
 @click.option(
     "--failures-only",
     is_flag=True,
@@ -140,7 +100,7 @@ def draw(
     limit: int | None,
     preds: Path | None,
     default_jaw: float | None,
-    top_k: int,
+    top_k: int | None,
     top_alias: int | None,
     iou_threshold: float,
     angle_deg: float,

@@ -6,19 +6,19 @@ from pathlib import Path
 
 import click
 
-from .. import converters, scoring
+from .. import converters
 from ..converters.base import ReadOptions
-from ..iou import IOU_MODES
 from .common import (
     echo_json,
     handle_errors,
     jobs_option,
     json_option,
+    pred_options,
     progress_of,
     read_options,
+    rule_options,
     say,
 )
-from .score import _top_k
 
 
 @click.command()
@@ -39,37 +39,14 @@ from .score import _top_k
     help="Predictions to score against DATA (a predictions JSON file or a dataset, as for score).",
 )
 @click.option(
-    "--pred-format",
-    type=click.Choice(["json", *converters.FORMATS]),
-    help="Format of --preds (default: json for a .json file, else detected).",
-)
-@click.option(
     "--max-images",
     type=click.IntRange(0),
     default=200,
     show_default=True,
     help="At most this many thumbnails in the gallery, the problems and the failures each.",
 )
-@click.option(
-    "--iou",
-    "iou_threshold",
-    type=click.FloatRange(0, 1, max_open=True),
-    default=scoring.IOU_THRESHOLD,
-    show_default=True,
-    help="As for score.",
-)
-@click.option(
-    "--angle",
-    "angle_deg",
-    type=click.FloatRange(0, 90),
-    default=30.0,
-    show_default=True,
-    help="As for score.",
-)
-@click.option("--top-k", default="1", show_default=True, metavar="K|all", callback=_top_k)
-@click.option("--iou-mode", type=click.Choice(IOU_MODES), default="exact", show_default=True)
-@click.option("--default-jaw", type=click.FloatRange(0, min_open=True), metavar="RATIO")
-@click.option("--ignore-unknown", is_flag=True, help="As for score.")
+@pred_options
+@rule_options
 @read_options
 @jobs_option
 @json_option

@@ -10,31 +10,19 @@ import click
 from .. import converters, scoring
 from ..converters.base import ReadOptions
 from ..errors import UsageError
-from ..iou import IOU_MODES
 from .common import (
     echo_json,
     handle_errors,
     jobs_option,
     json_option,
+    pred_options,
     progress_of,
     read_options,
+    rule_options,
     verbosity,
 )
 
 _FORMATS = list(converters.FORMATS)
-
-
-def _top_k(ctx, param, value: str) -> int | None:
-    v = str(value).strip().lower()
-    if v == "all":
-        return None
-    try:
-        k = int(v)
-    except ValueError:
-        k = 0
-    if k < 1:
-        raise click.BadParameter(f"{value!r}: give a whole number ≥ 1 or 'all'")
-    return k
 
 
 @click.command()
@@ -50,47 +38,6 @@ def _top_k(ctx, param, value: str) -> int | None:
     "--gt-format", type=click.Choice(_FORMATS), help="Format of --gt (default: detected)."
 )
 @click.option(
-    "--pred-format",
-    type=click.Choice(["json", "maps", *_FORMATS]),
-    help="Format of PREDS (default: json for a .json file, maps for .npz output maps of the "
-    "GG-CNN family, else detected like --gt).",
-)
-@click.option(
-    "--iou",
-    "iou_threshold",
-    type=click.FloatRange(0, 1, max_open=True),
-    default=scoring.IOU_THRESHOLD,
-    show_default=True,
-    help="A prediction is correct when its IoU with a positive ground truth is above this "
-    "(strictly).",
-)
-@click.option(
-    "--angle",
-    "angle_deg",
-    type=click.FloatRange(0, 90),
-    default=30.0,
-    show_default=True,
-    help="... and its angle differs from that ground truth's by at most this many degrees "
-    "(mod 180°, inclusive).",
-)
-@click.option(
-    "--top-k",
-    default="1",
-    show_default=True,
-    metavar="K|all",
-    callback=_top_k,
-    help="An image is correct when any of its K best-scored predictions is ('all': any). "
-    "Without scores, file order ranks.",
-)
-@click.option(
-    "--iou-mode",
-    type=click.Choice(IOU_MODES),
-    default="exact",
-    show_default=True,
-    help="exact: polygon IoU. raster: count integer pixel points inside or on each rectangle "
-    "from 0 up, as the GG-CNN / GR-ConvNet evaluation does (for comparing with their numbers).",
-)
-@click.option(
     "--gt-corners",
     type=click.Choice(scoring.GT_CORNERS),
     help="Ground-truth shape: kept (the corners as read; default with --iou-mode exact), "
@@ -98,22 +45,13 @@ def _top_k(ctx, param, value: str) -> int | None:
     "with --iou-mode raster), rect (the rectangle of x, y, w, h, θ).",
 )
 @click.option(
-    "--default-jaw",
-    type=click.FloatRange(0, min_open=True),
-    metavar="RATIO",
-    help="Predictions may omit h: use h = RATIO·w (the GG-CNN family uses 0.5).",
-)
-@click.option(
-    "--ignore-unknown",
-    is_flag=True,
-    help="Warn about (instead of failing on) predictions for images not in the ground truth.",
-)
-@click.option(
     "--per-image",
     type=click.Path(dir_okay=False, path_type=Path),
     metavar="FILE.csv",
     help="Also write one CSV row per ground-truth image (written atomically).",
 )
+@pred_options
+@rule_options
 @read_options
 @jobs_option
 @json_option

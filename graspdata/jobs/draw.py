@@ -17,7 +17,8 @@ from . import Progress, as_paths
 @dataclass(frozen=True)
 class DrawOptions:
     """``limit``: the first N samples only. ``preds``: a predictions JSON file or dataset
-    (``default_jaw``: h = ratio·w where a prediction has no h); the ``top_k`` best are drawn,
+    (``default_jaw``: h = ratio·w where a prediction has no h); the ``top_k`` best (None:
+    all) are drawn,
     each coloured by the scoring rule (``iou_threshold``, ``angle_deg``, ``iou_mode``, as
     :func:`graspdata.scoring.score`); ``failures_only``: only the samples that rule counts
     as wrong (none of the top ``top_k`` correct), worst first (``limit`` then keeps the N
@@ -33,7 +34,7 @@ class DrawOptions:
     limit: int | None = None
     preds: Path | None = None
     default_jaw: float | None = None
-    top_k: int = 1
+    top_k: int | None = 1
     iou_threshold: float = scoring.IOU_THRESHOLD
     angle_deg: float = 30.0
     iou_mode: str = "exact"
