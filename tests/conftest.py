@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner, Result
+from hypothesis import strategies as st
 
 from graspdata.cli import main
 from graspdata.schema import GraspSet
@@ -72,3 +73,48 @@ def with_depth(sample_data: Path, dst: Path, z: float = 0.7) -> Path:
         h, w = cv2.imread(str(png)).shape[:2]
         cv2.imwrite(str(dst / png.name.replace("r.png", "d.tiff")), np.full((h, w), z, np.float32))
     return dst
+
+
+#: Hypothesis rows (x, y, w, h, θ) of generated grasps, 1 to 6 of them.
+GRASP_ROWS = st.lists(
+    st.tuples(
+        st.floats(1, 1000, allow_nan=False),
+        st.floats(1, 1000, allow_nan=False),
+        st.floats(1, 300, allow_nan=False),
+        st.floats(1, 300, allow_nan=False),
+        st.floats(0, 2 * np.pi),
+    ),
+    min_size=1,
+    max_size=6,
+)
+
+
+def polygon_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest corner distance between the grasps' corners ``a`` and ``b`` (n, 4, 2),
+    minimised over where b's polygon starts and its winding."""
+    gaps = [
+        np.abs(a - np.roll(bb, s, axis=1)).max(initial=0)
+        for bb in (b, b[:, ::-1])
+        for s in range(4)
+    ]
+    return float(min(gaps))
+
+
+def assert_cross_format_round_trips(rows, size: tuple[int, int], fmt: str, tmp: Path) -> None:
+    """The grasps of ``rows`` in one sample of ``size`` keep their polygons (1e-6 px) through
+    fmt → cornell → fmt, cornell → fmt → cornell, and the same with labelimg2."""
+    from graspdata import converters as C
+    from graspdata.dataset import Dataset, Sample
+
+    x, y, w, h, t = map(np.array, zip(*rows, strict=True))
+    ds = Dataset([Sample("s0", GraspSet.from_params(x, y, w, h, t), size=size)])
+    none = C.WriteOptions(images="none")
+    for other in ("cornell", "labelimg2"):
+        for chain in ((fmt, other, fmt), (other, fmt, other)):
+            cur = ds
+            for i, f in enumerate(chain):
+                out = tmp / f"{'_'.join(chain)}_{i}"
+                C.write(cur, out, f, none)
+                cur = C.read(out, f)
+            gap = polygon_gap(ds.samples[0].grasps.corners, cur.samples[0].grasps.corners)
+            assert gap < 1e-6, chain

@@ -11,9 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_cli, write_png
+from conftest import GRASP_ROWS, assert_cross_format_round_trips, polygon_gap, run_cli, write_png
 from hypothesis import given, settings
-from hypothesis import strategies as st
 from lxml import etree
 
 from graspdata import converters as C
@@ -271,42 +270,10 @@ def test_images_are_copied_under_images_and_found_again(tmp_path):
     )
 
 
-def _polygon_gap(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest corner distance, minimised over where b's polygon starts and its winding."""
-    gaps = [
-        np.abs(a - np.roll(bb, s, axis=1)).max(initial=0)
-        for bb in (b, b[:, ::-1])
-        for s in range(4)
-    ]
-    return float(min(gaps))
-
-
-coord = st.floats(1, 1000, allow_nan=False)
-size = st.floats(1, 300, allow_nan=False)
-
-
 @settings(max_examples=25, deadline=None)
-@given(
-    st.lists(st.tuples(coord, coord, size, size, st.floats(0, 2 * np.pi)), min_size=1, max_size=6)
-)
+@given(GRASP_ROWS)
 def test_round_trips_with_cornell_and_labelimg2_keep_polygons(tmp_path_factory, rows):
-    x, y, w, h, t = map(np.array, zip(*rows, strict=True))
-    ds = Dataset([Sample("s0", GraspSet.from_params(x, y, w, h, t), size=(1024, 1024))])
-    tmp = tmp_path_factory.mktemp("rt")
-    none = C.WriteOptions(images="none")
-    for chain in (
-        ("cvat", "cornell", "cvat"),
-        ("cornell", "cvat", "cornell"),
-        ("cvat", "labelimg2", "cvat"),
-        ("labelimg2", "cvat", "labelimg2"),
-    ):
-        cur = ds
-        for i, fmt in enumerate(chain):
-            out = tmp / f"{'_'.join(chain)}_{i}"
-            C.write(cur, out, fmt, none)
-            cur = C.read(out, fmt)
-        gap = _polygon_gap(ds.samples[0].grasps.corners, cur.samples[0].grasps.corners)
-        assert gap < 1e-6, chain
+    assert_cross_format_round_trips(rows, (1024, 1024), "cvat", tmp_path_factory.mktemp("rt"))
 
 
 def test_to_itself_keeps_corners_in_order(tmp_path):
@@ -348,7 +315,7 @@ def test_cli_converts_a_hand_written_file_to_cornell_and_labelimg2_and_back(tmp_
         if tol:
             np.testing.assert_allclose(back.grasps.corners, want, atol=tol)
         else:
-            assert _polygon_gap(want[:1], back.grasps.corners[:1]) < 1e-6
+            assert polygon_gap(want[:1], back.grasps.corners[:1]) < 1e-6
 
 
 def test_every_command_reads_it(tmp_path):

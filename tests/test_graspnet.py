@@ -10,9 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_cli, write_png
+from conftest import GRASP_ROWS, assert_cross_format_round_trips, polygon_gap, run_cli, write_png
 from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from graspdata import converters as C
 from graspdata.converters import graspnet
@@ -215,42 +214,10 @@ def test_writer_layout_and_values(tmp_path):
     assert back.id == ds.samples[0].id and list(back.grasps.name) == ["7", ""]
 
 
-def _polygon_gap(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest corner distance, minimised over where b's polygon starts and its winding."""
-    gaps = [
-        np.abs(a - np.roll(bb, s, axis=1)).max(initial=0)
-        for bb in (b, b[:, ::-1])
-        for s in range(4)
-    ]
-    return float(min(gaps))
-
-
-coord = st.floats(1, 1000, allow_nan=False)
-size = st.floats(1, 300, allow_nan=False)
-
-
 @settings(max_examples=25, deadline=None)
-@given(
-    st.lists(st.tuples(coord, coord, size, size, st.floats(0, 2 * np.pi)), min_size=1, max_size=6)
-)
+@given(GRASP_ROWS)
 def test_round_trips_with_cornell_and_labelimg2_keep_polygons(tmp_path_factory, rows):
-    x, y, w, h, t = map(np.array, zip(*rows, strict=True))
-    ds = Dataset([Sample("s0", GraspSet.from_params(x, y, w, h, t), size=(1280, 720))])
-    tmp = tmp_path_factory.mktemp("rt")
-    none = C.WriteOptions(images="none")
-    for chain in (
-        ("graspnet", "cornell", "graspnet"),
-        ("cornell", "graspnet", "cornell"),
-        ("graspnet", "labelimg2", "graspnet"),
-        ("labelimg2", "graspnet", "labelimg2"),
-    ):
-        cur = ds
-        for i, fmt in enumerate(chain):
-            out = tmp / f"{'_'.join(chain)}_{i}"
-            C.write(cur, out, fmt, none)
-            cur = C.read(out, fmt)
-        gap = _polygon_gap(ds.samples[0].grasps.corners, cur.samples[0].grasps.corners)
-        assert gap < 1e-6, chain
+    assert_cross_format_round_trips(rows, (1280, 720), "graspnet", tmp_path_factory.mktemp("rt"))
 
 
 def test_cli_converts_a_hand_written_array_to_cornell_and_labelimg2_and_back(tmp_path):
@@ -264,7 +231,7 @@ def test_cli_converts_a_hand_written_array_to_cornell_and_labelimg2_and_back(tmp
         assert code == 0, out
         (back,) = C.read(tmp_path / f"{fmt}_gn").samples
         assert back.image is not None
-        assert _polygon_gap(want.grasps.corners, back.grasps.corners) < 1e-6
+        assert polygon_gap(want.grasps.corners, back.grasps.corners) < 1e-6
 
 
 def test_every_command_reads_it(tmp_path):
