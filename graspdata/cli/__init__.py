@@ -49,7 +49,8 @@ class LazyGroup(click.Group):
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="graspdata")
 def main() -> None:
-    """graspdata: planar robotic-grasp datasets (Cornell, Jacquard, LabelImg2, roLabelImg, CSV).
+    """graspdata: planar robotic-grasp datasets (Cornell, Jacquard, LabelImg2, roLabelImg, CVAT,
+    GraspNet, YOLO-OBB, DOTA, CSV): convert, augment, score, draw, report, train.
 
     Every grasp is (x, y, w, h, θ): centre in pixels, w the gripper opening, h the jaw size,
     θ in [0, π) radians, clockwise on screen. Run `graspdata COMMAND --help` for details.
