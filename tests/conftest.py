@@ -118,3 +118,20 @@ def assert_cross_format_round_trips(rows, size: tuple[int, int], fmt: str, tmp: 
                 cur = C.read(out, f)
             gap = polygon_gap(ds.samples[0].grasps.corners, cur.samples[0].grasps.corners)
             assert gap < 1e-6, chain
+
+
+def assert_every_command_reads(src: Path, tmp: Path) -> None:
+    """stats, validate, draw and augment each run on the dataset ``src`` (exit 0), draw
+    writes pictures and augment writes grasps that read back."""
+    from graspdata import converters as C
+
+    for args in (
+        ("stats", src),
+        ("validate", src),
+        ("draw", src, "--out", tmp / "draw"),
+        ("augment", src, tmp / "aug", "--copies", "1", "--seed", "0"),
+    ):
+        code, out = run_cli(*args)
+        assert code == 0, (args, out)
+    assert list((tmp / "draw").rglob("*.png"))
+    assert C.read(tmp / "aug").n_grasps >= 1

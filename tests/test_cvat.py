@@ -11,7 +11,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import GRASP_ROWS, assert_cross_format_round_trips, polygon_gap, run_cli, write_png
+from conftest import (
+    GRASP_ROWS,
+    assert_cross_format_round_trips,
+    assert_every_command_reads,
+    polygon_gap,
+    run_cli,
+    write_png,
+)
 from hypothesis import given, settings
 from lxml import etree
 
@@ -322,16 +329,7 @@ def test_every_command_reads_it(tmp_path):
     src = tmp_path / "task"
     _write(src, HAND)
     write_png(src / "images" / "scene1.png", 128, 96)
-    for args in (
-        ("stats", src),
-        ("validate", src),
-        ("draw", src, "--out", tmp_path / "draw"),
-        ("augment", src, tmp_path / "aug", "--copies", "1", "--seed", "0"),
-    ):
-        code, out = run_cli(*args)
-        assert code == 0, (args, out)
-    assert list((tmp_path / "draw").glob("*.png"))
-    assert C.read(tmp_path / "aug").n_grasps >= 1
+    assert_every_command_reads(src, tmp_path)
 
 
 def test_unreadable_image_size_is_a_counted_note_and_the_header_is_used(tmp_path):

@@ -10,7 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import GRASP_ROWS, assert_cross_format_round_trips, polygon_gap, run_cli, write_png
+from conftest import (
+    GRASP_ROWS,
+    assert_cross_format_round_trips,
+    assert_every_command_reads,
+    polygon_gap,
+    run_cli,
+    write_png,
+)
 from hypothesis import given, settings
 
 from graspdata import converters as C
@@ -237,16 +244,7 @@ def test_cli_converts_a_hand_written_array_to_cornell_and_labelimg2_and_back(tmp
 def test_every_command_reads_it(tmp_path):
     src = tmp_path / "graspnet"
     _dataset(src)
-    for args in (
-        ("stats", src),
-        ("validate", src),
-        ("draw", src, "--out", tmp_path / "draw"),
-        ("augment", src, tmp_path / "aug", "--copies", "1", "--seed", "0"),
-    ):
-        code, out = run_cli(*args)
-        assert code == 0, (args, out)
-    assert list((tmp_path / "draw").rglob("*.png"))
-    assert C.read(tmp_path / "aug").n_grasps >= 1
+    assert_every_command_reads(src, tmp_path)
 
 
 def test_real_labelimg2_files_through_graspnet(corpus, tmp_path):

@@ -263,6 +263,13 @@ def outside_hint(skips) -> str | None:
     return None
 
 
+def _with_options(fn: Callable, options: list[Callable]) -> Callable:
+    """``fn`` decorated by ``options``, shown in ``--help`` in the order listed."""
+    for option in reversed(options):
+        fn = option(fn)
+    return fn
+
+
 def read_options(fn: Callable) -> Callable:
     """The reading options of every command that reads a dataset; the command receives them
     as one ``read_opts`` (a :class:`~graspdata.converters.base.ReadOptions`)."""
@@ -332,9 +339,7 @@ def read_options(fn: Callable) -> Callable:
             "and --images-dir.",
         ),
     ]
-    for option in reversed(options):
-        wrapper = option(wrapper)
-    return wrapper
+    return _with_options(wrapper, options)
 
 
 def _top_k(ctx, param, value: str) -> int | None:
@@ -401,9 +406,7 @@ def rule_options(fn: Callable) -> Callable:
             help="Predictions may omit h: use h = RATIO·w (the GG-CNN family uses 0.5).",
         ),
     ]
-    for option in reversed(options):
-        fn = option(fn)
-    return fn
+    return _with_options(fn, options)
 
 
 def pred_options(fn: Callable) -> Callable:
@@ -425,6 +428,4 @@ def pred_options(fn: Callable) -> Callable:
             "truth.",
         ),
     ]
-    for option in reversed(options):
-        fn = option(fn)
-    return fn
+    return _with_options(fn, options)
