@@ -104,8 +104,28 @@ def jacquard_depth(tmp: Path) -> bool:
     return True
 
 
-# ==== LEAD: the stats plot and the training curve go here, after the merge: one function ====
-# ==== each, writing docs/img/<name>.png through _save, and one line each in main().      ====
+def stats_plot(tmp: Path) -> None:
+    """``graspdata stats sample_data/jacquard --plot DIR``: the θ rose and w against h."""
+    from graspdata import plots
+
+    files = plots.write_plots(plots.dataset_plots(converters.read(SAMPLES / "jacquard")), tmp)
+    by_name = {f.name: f for f in files}
+    rose, wh = (read_rgb8(by_name[k]) for k in ("theta_rose.png", "w_vs_h.png"))
+    _save("stats_plot.png", np.hstack([rose, wh]))
+
+
+def training_curve(tmp: Path) -> None:
+    """``graspdata train`` on 48 synthetic scenes for 20 epochs (ResNet18 at 128 px, CPU, a few
+    minutes): the ``curves.png`` the run folder holds."""
+    from graspdata.jobs.synth import SynthOptions, synth
+    from graspdata.jobs.train import TrainOptions, train
+
+    data = tmp / "synth"
+    synth(SynthOptions(data, n=48, seed=SEED, size=(160, 120)))
+    run = tmp / "run"
+    cfg = {"epochs": 20, "input_size": 128, "batch_size": 8, "pictures": 0}
+    train(TrainOptions(data, run, preset="smoke", config=cfg), notify=lambda line: None)
+    _save("training_curve.png", read_rgb8(run / "curves.png"))
 
 
 def main() -> int:
@@ -116,7 +136,8 @@ def main() -> int:
         draw_preds(tmp)
         augment_preview(tmp)
         ok = jacquard_depth(tmp)
-        # LEAD: stats_plot(tmp) and training_curve(tmp) here
+        stats_plot(tmp)
+        training_curve(tmp)
     return 0 if ok else 1
 
 
