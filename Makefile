@@ -41,8 +41,9 @@ lint: $(STAMP)
 bench: $(STAMP)
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
 
-# The pictures of README.md and docs/ (docs/img/), from sample_data/ and ../shared/corpus.
-docs-images: $(BASE)
+# The pictures of README.md and docs/ (docs/img/), from sample_data/ and, for the Jacquard
+# depth picture, the conformance corpus beside the checkout. Needs the trainer and matplotlib.
+docs-images: $(STAMP)
 	$(PY) docs/make_images.py
 
 clean:
