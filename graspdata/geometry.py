@@ -37,10 +37,14 @@ def corners_from_params(
 ) -> np.ndarray:
     """(N,) parameter arrays → (N, 4, 2) corners p0..p3 (docs/conventions.md §1)."""
     x, y, w, h, theta = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta))
-    u = np.stack([np.cos(theta), np.sin(theta)], axis=-1) * (w / 2)[:, None]
-    v = np.stack([-np.sin(theta), np.cos(theta)], axis=-1) * (h / 2)[:, None]
-    c = np.stack([x, y], axis=-1)
-    return np.stack([c - u - v, c + u - v, c + u + v, c - u + v], axis=1)
+    cos, sin = np.cos(theta), np.sin(theta)
+    ux, uy, vx, vy = cos * (w / 2), sin * (w / 2), -sin * (h / 2), cos * (h / 2)  # c ± u ± v
+    out = np.empty((*np.broadcast_shapes(x.shape, y.shape, ux.shape), 4, 2))
+    for k, back in enumerate((x - ux, x + ux, x + ux, x - ux)):
+        out[:, k, 0] = back - vx if k < 2 else back + vx
+    for k, back in enumerate((y - uy, y + uy, y + uy, y - uy)):
+        out[:, k, 1] = back - vy if k < 2 else back + vy
+    return out
 
 
 def params_from_corners(corners: np.ndarray) -> tuple[np.ndarray, ...]:

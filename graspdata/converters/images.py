@@ -16,6 +16,7 @@ import os
 import shutil
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import replace
+from itertools import chain
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -75,8 +76,9 @@ def search(
 ) -> Iterator[str]:
     """Candidate paths in order: in each of :func:`search_folders`, every name of ``names``."""
     for folder in search_folders(annotation, root, opts.images_dir, siblings):
-        for n in names:
-            yield os.path.join(folder, n)
+        base = os.path.join(folder, "")
+        for n in names:  # os.path.join's result, without its cost per name
+            yield os.path.join(folder, n) if os.path.isabs(n) else base + n
 
 
 def allowed_folders(
@@ -159,10 +161,10 @@ def voc_image(
     the annotator's disk) where that file exists."""
     annotation = Path(annotation)
     root = Path(root) if root is not None else annotation.parent
-    names = [*(image_names(filename) if filename else []), *image_names(annotation.stem)]
-    names = list(dict.fromkeys(names))
+    names = dict.fromkeys(image_names(filename) if filename else ())
+    names.update(dict.fromkeys(image_names(annotation.stem)))
     given = [annotation.parent / path_text.strip()] if path_text and path_text.strip() else []
-    cands: list[str | Path] = [*search(annotation, root, opts, names), *given]
+    cands = chain(search(annotation, root, opts, list(names)), given)
     return pick(cands, annotation, root, opts)
 
 
