@@ -285,3 +285,45 @@ def test_augment_reads_images_from_images_dir(tmp_path):
     r = run("augment", src, out, "--copies", 1, "--seed", 0, "--images-dir", pics, "--json")
     assert r.exit_code == 0, r.output
     assert json.loads(r.output)["images"] == 1 and len(list(out.glob("*r.png"))) == 1
+
+
+def test_listing_finds_what_a_stat_per_candidate_finds(tmp_path):
+    """A read's folder listing only spares stat calls: with and without it, every
+    annotation finds the same image (or none), whatever the case of the extension, an image
+    folder beside it, a folder or dangling link named like an image, a non-ASCII name."""
+    from graspdata.converters.images import Listing, voc_image
+
+    ann, imgs = tmp_path / "Annotations", tmp_path / "JPEGImages"
+    png(ann / "upper.PNG")
+    png(imgs / "beside.jpg")
+    png(ann / "é.png")
+    (ann / "dir.png").mkdir()
+    (ann / "dangling.png").symlink_to(tmp_path / "nowhere.png")
+    cases = {  # stem -> <filename>, expected image
+        "upper": ("upper", ann / "upper.PNG"),
+        "beside": ("beside.jpg", imgs / "beside.jpg"),
+        "é": ("é.png", ann / "é.png"),
+        "dir": ("dir.png", None),
+        "dangling": ("dangling.png", None),
+        "none": ("none.png", None),
+    }
+    listed = ReadOptions(listing=Listing())
+    for stem, (filename, want) in cases.items():
+        xml = ann / f"{stem}.xml"
+        plain = voc_image(xml, tmp_path, ReadOptions(), filename, None)
+        fast = voc_image(xml, tmp_path, listed, filename, None)
+        assert plain == fast == (want, None), stem
+
+
+def test_listing_is_one_read_s_snapshot(tmp_path):
+    """A folder is listed once per read: an image added after that is found by the next read
+    (a new listing), not by the one already made."""
+    from graspdata.converters.images import Listing, locate
+
+    xml = tmp_path / "a.xml"
+    listed = ReadOptions(listing=Listing())
+    assert locate(xml, tmp_path, listed, ["a.png"]) == (None, None)
+    png(tmp_path / "a.png")
+    assert locate(xml, tmp_path, listed, ["a.png"]) == (None, None)
+    fresh = ReadOptions(listing=Listing())
+    assert locate(xml, tmp_path, fresh, ["a.png"]) == (tmp_path / "a.png", None)

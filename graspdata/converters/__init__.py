@@ -24,7 +24,7 @@ from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from ..outputs import output_key
 from .base import ReadOptions, WriteOptions, WriteReport, walk
-from .images import unplaced
+from .images import Listing, unplaced
 from .protocol import Format
 
 FORMATS: dict[str, str] = {
@@ -121,6 +121,8 @@ def read(
     else:
         files = get(fmt).find(path)
     opts = opts or ReadOptions()
+    if opts.listing is None:
+        opts = replace(opts, listing=Listing())
     if not files:
         raise UsageError(f"{path}: no {fmt} annotation files; {_looks_like(path)}")
     root = path if path.is_dir() else path.parent

@@ -13,11 +13,15 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..dataset import Sample
 from ..errors import DataError, Skip
+
+if TYPE_CHECKING:
+    from .images import Listing
 
 
 @dataclass(frozen=True)
@@ -30,7 +34,9 @@ class ReadOptions:
     to find images (and depth, mask) in. ``allow_outside_images``: read image files that lie
     outside the dataset folder (see :mod:`graspdata.converters.images`). ``image_sizes``:
     (width, height) by sample id or image stem, for formats whose coordinates are fractions
-    of the image size when no image file is at hand (a YOLO-OBB prediction folder)."""
+    of the image size when no image file is at hand (a YOLO-OBB prediction folder).
+    ``listing``: the folder listings of one read, which ``converters.read`` sets (None: each
+    image candidate is looked up on disk)."""
 
     angle_unit: str = "rad"
     opening_edge: str = "w"
@@ -39,6 +45,7 @@ class ReadOptions:
     images_dir: Path | None = None
     allow_outside_images: bool = False
     image_sizes: dict[str, tuple[int, int]] | None = field(default=None, hash=False)
+    listing: Listing | None = field(default=None, hash=False, compare=False, repr=False)
 
 
 @dataclass(frozen=True)

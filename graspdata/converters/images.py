@@ -45,7 +45,11 @@ def image_names(name: str) -> list[str]:
 
 
 def search_folders(
-    annotation: Path, root: Path, images_dir: Path | None, siblings: Sequence[str] = ()
+    annotation: Path,
+    root: Path,
+    images_dir: Path | None,
+    siblings: Sequence[str] = (),
+    listing: Listing | None = None,
 ) -> list[str]:
     """The folders looked in, in order, those that exist: the format's own ``siblings`` of
     the annotation's folder (OCID's ``rgb/``), the annotation's folder, the image folders
@@ -55,6 +59,8 @@ def search_folders(
     up = os.path.join(d, os.pardir) if os.path.basename(d) in (".", "..") else os.path.dirname(d)
 
     def beside(names: Iterable[str]) -> list[str]:
+        there = None if listing is None else listing.names(up)
+        names = [n for n in names if there is None or _key(n) in there or _key(n) is None]
         return [f for f in (os.path.join(up, n) for n in names) if os.path.isdir(f)]
 
     folders = [*beside(siblings), d, *beside(IMAGE_FOLDERS)]
@@ -75,10 +81,13 @@ def search(
     siblings: Sequence[str] = (),
 ) -> Iterator[str]:
     """Candidate paths in order: in each of :func:`search_folders`, every name of ``names``."""
-    for folder in search_folders(annotation, root, opts.images_dir, siblings):
-        base = os.path.join(folder, "")
-        for n in names:  # os.path.join's result, without its cost per name
-            yield os.path.join(folder, n) if os.path.isabs(n) else base + n
+    listing = opts.listing
+    keys = [_key(n) for n in names] if listing is not None else []
+    for folder in search_folders(annotation, root, opts.images_dir, siblings, listing):
+        there = listing.names(folder) if listing is not None else None
+        for i, n in enumerate(names):
+            if there is None or keys[i] is None or keys[i] in there:
+                yield os.path.join(folder, n)
 
 
 def allowed_folders(
@@ -98,6 +107,31 @@ def is_inside(path: Path, folders: Iterable[Path]) -> bool:
     """Whether the real path of ``path`` (every symlink followed) lies in one of ``folders``."""
     real = Path(os.path.realpath(path))
     return any(real.is_relative_to(f) for f in folders)
+
+
+class Listing:
+    """The names in each folder, listed once for a whole read, so that the image candidates
+    that are not there cost no stat call each. Names are compared in lower case, and only
+    plain ASCII names (a case-insensitive or normalising file system finds a file under
+    another spelling): a candidate the listing may hold is still checked on disk."""
+
+    def __init__(self) -> None:
+        self._names: dict[str, frozenset[str] | None] = {}
+
+    def names(self, folder: str) -> frozenset[str] | None:
+        """The lower-case names in ``folder``; None when it cannot be listed."""
+        if folder not in self._names:
+            try:
+                self._names[folder] = frozenset(n.lower() for n in os.listdir(folder or "."))
+            except OSError:
+                self._names[folder] = None
+        return self._names[folder]
+
+
+def _key(name: str) -> str | None:
+    """``name`` as a :class:`Listing` holds it; None where a listing cannot tell."""
+    plain = name.isascii() and os.path.basename(name) == name and name not in ("", ".", "..")
+    return name.lower() if plain else None
 
 
 def pick(
