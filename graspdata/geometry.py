@@ -32,18 +32,21 @@ def wrap_pi(theta: np.ndarray | float) -> np.ndarray:
 
 
 # -- parameters ↔ corners ---------------------------------------------------------------------
+_SIGN_U = np.array([-1.0, 1.0, 1.0, -1.0])  # corner k's sign of u (along) and v (across)
+_SIGN_V = np.array([-1.0, -1.0, 1.0, 1.0])
+
+
 def corners_from_params(
     x: np.ndarray, y: np.ndarray, w: np.ndarray, h: np.ndarray, theta: np.ndarray
 ) -> np.ndarray:
     """(N,) parameter arrays → (N, 4, 2) corners p0..p3 (docs/conventions.md §1)."""
     x, y, w, h, theta = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta))
     cos, sin = np.cos(theta), np.sin(theta)
-    ux, uy, vx, vy = cos * (w / 2), sin * (w / 2), -sin * (h / 2), cos * (h / 2)  # c ± u ± v
+    ux, uy, vx, vy = cos * (w / 2), sin * (w / 2), -sin * (h / 2), cos * (h / 2)
     out = np.empty((*np.broadcast_shapes(x.shape, y.shape, ux.shape), 4, 2))
-    for k, back in enumerate((x - ux, x + ux, x + ux, x - ux)):
-        out[:, k, 0] = back - vx if k < 2 else back + vx
-    for k, back in enumerate((y - uy, y + uy, y + uy, y - uy)):
-        out[:, k, 1] = back - vy if k < 2 else back + vy
+    # p_k = (c ± u) ± v: the very floats of c - u - v, c + u - v, ... (a sign is exact)
+    out[:, :, 0] = x[:, None] + _SIGN_U * ux[:, None] + _SIGN_V * vx[:, None]
+    out[:, :, 1] = y[:, None] + _SIGN_U * uy[:, None] + _SIGN_V * vy[:, None]
     return out
 
 

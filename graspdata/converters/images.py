@@ -198,7 +198,7 @@ def voc_image(
     names = dict.fromkeys(image_names(filename) if filename else ())
     names.update(dict.fromkeys(image_names(annotation.stem)))
     given = [annotation.parent / path_text.strip()] if path_text and path_text.strip() else []
-    cands = chain(search(annotation, root, opts, list(names)), given)
+    cands: Iterable[str | Path] = chain(search(annotation, root, opts, list(names)), given)
     return pick(cands, annotation, root, opts)
 
 
