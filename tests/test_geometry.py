@@ -35,6 +35,22 @@ def test_corners_from_params_is_the_labelimg2_formula():
         np.testing.assert_allclose(got[:, k, 1], cy + du * np.sin(a) + dv * np.cos(a), atol=1e-9)
 
 
+def test_corners_from_params_are_c_minus_u_minus_v_to_the_last_bit():
+    # Written files keep their digits: each corner is (c ± u) ± v evaluated in that order,
+    # u = w/2·(cos θ, sin θ), v = h/2·(−sin θ, cos θ); a length-1 centre broadcasts.
+    rng = np.random.default_rng(4)
+    x, y, w, h, t = rng.uniform(-500, 500, (5, 40))
+    u = np.stack([np.cos(t) * (w / 2), np.sin(t) * (w / 2)], axis=-1)
+    v = np.stack([-np.sin(t) * (h / 2), np.cos(t) * (h / 2)], axis=-1)
+    c = np.stack([x, y], axis=-1)
+    want = np.stack([c - u - v, c + u - v, c + u + v, c - u + v], axis=1)
+    assert np.array_equal(G.corners_from_params(x, y, w, h, t), want)
+    one = G.corners_from_params(x[:1], y[:1], w, h, t)
+    assert np.array_equal(
+        one, np.stack([c[:1] - u - v, c[:1] + u - v, c[:1] + u + v, c[:1] - u + v], axis=1)
+    )
+
+
 def test_params_round_trip():
     rng = np.random.default_rng(5)
     p = np.column_stack(
