@@ -130,7 +130,8 @@ class Listing:
 
 def _key(name: str) -> str | None:
     """``name`` as a :class:`Listing` holds it; None where a listing cannot tell."""
-    plain = name.isascii() and os.path.basename(name) == name and name not in ("", ".", "..")
+    plain = name.isascii() and os.sep not in name and name not in ("", ".", "..")
+    plain = plain and (os.altsep is None or os.altsep not in name)
     return name.lower() if plain else None
 
 
@@ -197,7 +198,8 @@ def voc_image(
     root = Path(root) if root is not None else annotation.parent
     names = dict.fromkeys(image_names(filename) if filename else ())
     names.update(dict.fromkeys(image_names(annotation.stem)))
-    given = [annotation.parent / path_text.strip()] if path_text and path_text.strip() else []
+    text = path_text.strip() if path_text else ""
+    given = (annotation.parent / t for t in (text,) if t)  # only made when the search fails
     cands: Iterable[str | Path] = chain(search(annotation, root, opts, list(names)), given)
     return pick(cands, annotation, root, opts)
 
