@@ -93,5 +93,11 @@ def pool(
         for p in procs:
             with contextlib.suppress(Exception):
                 p.join(timeout=5)
+        # Let the pool's manager thread (which sees the dead workers) close its wake-up pipe
+        # before the interpreter's exit hook writes to it: CPython 3.11 races the two, and the
+        # loser prints a "Bad file descriptor" traceback after the one-line error.
+        manager = getattr(ex, "_executor_manager_thread", None)
+        if manager is not None:
+            manager.join(timeout=5)
         raise
     ex.shutdown(wait=True)
