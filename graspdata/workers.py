@@ -22,6 +22,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import process as futures_process
 
 _PR_SET_PDEATHSIG = 1
 POLL_S = 0.5
@@ -99,5 +100,9 @@ def pool(
         manager = getattr(ex, "_executor_manager_thread", None)
         if manager is not None:
             manager.join(timeout=5)
+            # The workers are gone: nothing is left for the exit hook to wake.
+            wakeups = getattr(futures_process, "_threads_wakeups", None)
+            if wakeups is not None:
+                wakeups.pop(manager, None)
         raise
     ex.shutdown(wait=True)
