@@ -48,8 +48,13 @@ print(json.dumps({"grasps": len(sample.grasps),
 
 def measure(fmt: str, path: Path) -> dict:
     """Read ``path`` in a fresh interpreter capped at 10× its size + FIXED more memory."""
+    return _child(MEASURE, fmt, str(path), str(FIXED))
+
+
+def _child(script: str, *args: str) -> dict:
+    """Run ``script`` in a fresh interpreter on the checkout; its one JSON line."""
     out = subprocess.run(
-        [sys.executable, "-c", MEASURE, fmt, str(path), str(FIXED)],
+        [sys.executable, "-c", script, *args],
         capture_output=True,
         text=True,
         cwd=REPO,
@@ -85,16 +90,7 @@ PEAK_FIXED = 16 * 2**20  # bytes on top of 10× the file: the readers' chunks, l
 
 def peak_growth(fmt: str, tiny: Path, big: Path) -> dict:
     """Read ``tiny`` then ``big`` in a fresh interpreter; the peak RSS growth of the big read."""
-    out = subprocess.run(
-        [sys.executable, "-c", PEAK, fmt, str(tiny), str(big)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"},
-        timeout=300,
-    )
-    assert out.returncode == 0, out.stderr[-2000:]
-    return json.loads(out.stdout)
+    return _child(PEAK, fmt, str(tiny), str(big))
 
 
 def _grasps(n: int) -> Dataset:
