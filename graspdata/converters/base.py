@@ -10,7 +10,7 @@ import fnmatch
 import io
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -44,7 +44,9 @@ class ReadOptions:
     cornell_edge: str = "first"
     images_dir: Path | None = None
     allow_outside_images: bool = False
-    image_sizes: dict[str, tuple[int, int]] | None = field(default=None, hash=False)
+    image_sizes: Mapping[str, tuple[int, int]] | None = field(
+        default=None, hash=False, compare=False, repr=False
+    )
     listing: Listing | None = field(default=None, hash=False, compare=False, repr=False)
 
 

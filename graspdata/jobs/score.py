@@ -6,7 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -147,15 +147,39 @@ def score(
 
 def _with_sizes(ro: ReadOptions, gt: Dataset) -> ReadOptions:
     """``ro`` with the ground truth's image sizes by sample id and image stem: a prediction
-    folder of labels only (YOLO-OBB) scales its fractions by them."""
-    sizes: dict[str, tuple[int, int]] = {}
+    folder of labels only (YOLO-OBB) scales its fractions by them. Image headers are read only
+    for the ids a reader asks about (JSON predictions ask none)."""
+    known: dict[str, tuple[int, int] | Path] = {}
     for s in gt.samples:
-        size = s.size or image_size(s.image)
-        if size is not None:
-            sizes[s.id] = size
+        where = s.size or (None if s.image is None else Path(s.image))
+        if where is not None:
+            known[s.id] = where
             if s.image is not None:
-                sizes.setdefault(Path(s.image).stem, size)
-    return replace(ro, image_sizes={**sizes, **(ro.image_sizes or {})})
+                known.setdefault(Path(s.image).stem, where)
+    known.update(ro.image_sizes or {})
+    return replace(ro, image_sizes=_HeaderSizes(known))
+
+
+class _HeaderSizes(Mapping[str, tuple[int, int]]):
+    """Sizes by key, each a size or an image whose header is read on first lookup."""
+
+    def __init__(self, known: dict[str, tuple[int, int] | Path]):
+        self._known = known
+
+    def __getitem__(self, key: str) -> tuple[int, int]:
+        v = self._known[key]
+        if isinstance(v, Path):
+            size = image_size(v)
+            if size is None:
+                raise KeyError(key)
+            self._known[key] = v = size
+        return v
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._known)
+
+    def __len__(self) -> int:
+        return len(self._known)
 
 
 def _num(v: float) -> float | None:
