@@ -146,11 +146,24 @@ def _subreaper() -> None:
 
 
 def _reap() -> None:
+    """Wait for every child except the long-lived ones this benchmark itself started (the
+    resource tracker of the in-memory pools): a plain ``waitpid(-1)`` would wait for those
+    forever."""
+    from multiprocessing import resource_tracker
+
+    keep = {getattr(resource_tracker._resource_tracker, "_pid", None)}
     while True:
-        try:
-            os.waitpid(-1, 0)
-        except ChildProcessError:
+        kids = []
+        for task in Path(f"/proc/{os.getpid()}/task").iterdir():
+            kids += [int(k) for k in (task / "children").read_text().split()]
+        kids = [k for k in kids if k not in keep]
+        if not kids:
             return
+        for k in kids:
+            try:
+                os.waitpid(k, 0)
+            except ChildProcessError:
+                pass
 
 
 def _children_cpu() -> float:
@@ -193,7 +206,8 @@ def baseline_checkout(rev: str, root: Path) -> Path:
 
 #: (label, extra `graspdata augment` options) of the new code's runs.
 SETTINGS = [
-    ("png (default, zlib level 1)", ()),
+    ("png (default: level 1, ISA-L)", ()),
+    ("png --png-level 4 (zlib)", ("--png-level", "4")),
     ("png --png-level 0", ("--png-level", "0")),
     ("--image-format jpg (lossy)", ("--image-format", "jpg")),
     ("--image-format webp --quality 90", ("--image-format", "webp", "--quality", "90")),
@@ -236,10 +250,12 @@ def end_to_end_table(n_img: int, copies: int, jobs: int, rev: str, rounds: int) 
 
 def encoders(n_scenes: int) -> None:
     """Encode time (CPU) and size of one augmented 480×480 image and of a 640×480 Cornell
-    photo: OpenCV's PNG defaults, the UP filter (the old default), the AVG filter with zlib's
-    RLE strategy (the new default), level 0, JPEG, WebP."""
+    photo: ISA-L's deflate with the AVG filter (graspdata.png, the default), OpenCV's PNG
+    defaults, the UP filter (1ff59b1's default), the AVG filter with zlib's RLE strategy (the
+    default before ISA-L), level 0, JPEG, WebP."""
     import glob
 
+    from graspdata import png
     from graspdata.augment import DefaultPipeline, GraspAugmenter
     from graspdata.imageio import read_image
 
@@ -253,7 +269,7 @@ def encoders(n_scenes: int) -> None:
     params = {
         "png OpenCV default (level 1)": (".png", [c, 1]),
         "png level 1 UP (old default)": (".png", [c, 1, f, cv2.IMWRITE_PNG_FILTER_UP]),
-        "png level 1 AVG RLE (new default)": (
+        "png zlib level 1 AVG RLE (last default)": (
             ".png",
             [c, 1, f, cv2.IMWRITE_PNG_FILTER_AVG, st, cv2.IMWRITE_PNG_STRATEGY_RLE],
         ),
@@ -264,6 +280,13 @@ def encoders(n_scenes: int) -> None:
     }
     print("encoding one image (1 thread, CPU time):")
     for name, imgs in sets.items():
+        if png.available():
+            t, n = time.process_time(), 0
+            for im in imgs:
+                n += len(png.encode(im))
+            ms = 1000 * (time.process_time() - t) / len(imgs)
+            label = "png level 1 ISA-L AVG (new default)"
+            print(f"  {name:18s} {label:34s} {ms:6.1f} ms {n / len(imgs) / 1024:6.0f} KiB")
         bgr = [cv2.cvtColor(i, cv2.COLOR_RGB2BGR) for i in imgs]
         for label, (ext, p) in params.items():
             t, n = time.process_time(), 0

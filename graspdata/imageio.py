@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import png
 from .errors import DataError
 from .outputs import atomic_write_bytes
 
@@ -20,9 +21,11 @@ IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 #: The extensions of depth images, in the order a search tries them (float32 TIFF first).
 DEPTH_EXTS = (".tiff", ".tif", ".png")
 
-#: Encoder defaults: fast lossless PNG (zlib level 1, run-length matches), high-quality JPEG.
-#: TIFF is always written uncompressed (what GG-CNN-style loaders read without extra codecs);
-#: WebP without a quality is lossless.
+#: Encoder defaults: fast lossless PNG (level 1), high-quality JPEG. PNG levels 1–3 are
+#: ISA-L's deflate (:mod:`graspdata.png`) where ``isal`` is installed, else zlib's through
+#: OpenCV; 0 stores the pixels, 4–9 are zlib's (smaller files, slower). TIFF is always written
+#: uncompressed (what GG-CNN-style loaders read without extra codecs); WebP without a quality
+#: is lossless.
 PNG_LEVEL = 1
 JPEG_QUALITY = 95
 
@@ -136,7 +139,7 @@ def encode_image(
 ) -> bytes:
     """``arr`` encoded for a file ending in ``suffix`` (".png", ".jpg", ".tiff", ".webp",
     ...). ``colour``: a 3- or 4-channel ``arr`` is RGB(A) (else it is written as given).
-    ``level``: PNG zlib level 0–9 (default :data:`PNG_LEVEL`); ``quality``: JPEG or WebP
+    ``level``: PNG level 0–9 (default :data:`PNG_LEVEL`; see there); ``quality``: JPEG or WebP
     quality 1–100 (default :data:`JPEG_QUALITY`; WebP lossless). A DataError for what the
     format cannot hold exactly (a float32 PNG, a 16-bit JPEG, RGBA JPEG), not a lossy copy."""
     import cv2
@@ -149,17 +152,19 @@ def encode_image(
             f"a {suffix} file cannot hold a {arr.dtype} image with {n} channel(s) "
             f"({suffix} holds {' or '.join(dtypes)} with {', '.join(map(str, channels))})"
         )
+    lvl = PNG_LEVEL if level is None else int(level)
+    if suffix == ".png" and lvl in png.LEVELS and png.available() and (colour or n == 1):
+        return png.encode(arr, lvl)
     if colour and arr.ndim == 3 and arr.shape[2] == 3:
         arr = cv2.cvtColor(arr, cv2.COLOR_RGB2BGR)
     elif colour and arr.ndim == 3 and arr.shape[2] == 4:
         arr = cv2.cvtColor(arr, cv2.COLOR_RGBA2BGRA)
     if suffix == ".png":
-        # One fixed filter (AVG) instead of libpng's per-row choice and, at level 1, zlib's
-        # run-length strategy (levels 2-9 search longer matches): measured
-        # (bench/bench_augment.py --only encoders) 22 ms and 357 KiB for a 640×480 Cornell
-        # photo at level 1, against 24 ms / 470 KiB with the UP filter and 38 ms / 444 KiB
+        # Without isal, or levels 0 and 4–9: one fixed filter (AVG) instead of libpng's
+        # per-row choice and, at level 1, zlib's run-length strategy: measured
+        # (bench/bench_augment.py --only encoders) 20 ms and 357 KiB for a 640×480 Cornell
+        # photo at level 1, against 22 ms / 470 KiB with the UP filter and 38 ms / 444 KiB
         # with OpenCV's own filter choice.
-        lvl = PNG_LEVEL if level is None else int(level)
         params = [
             cv2.IMWRITE_PNG_COMPRESSION,
             lvl,

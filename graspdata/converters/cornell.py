@@ -144,7 +144,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         raise UsageError(f"cornell_style must be 'plain' or 'original', not {opts.cornell_style!r}")
     if opts.naming not in ("keep", "cornell"):
         raise UsageError(f"naming must be 'keep' or 'cornell', not {opts.naming!r}")
-    if opts.images not in ("copy", "link", "none"):
+    if opts.images not in ("copy", "link", "none", "hardlink"):
         raise UsageError(f"images must be 'copy', 'link' or 'none', not {opts.images!r}")
     out = Path(out)
     cornell = opts.naming == "cornell"

@@ -12,6 +12,7 @@ in docs/images.md.
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 from collections.abc import Iterable, Iterator, Sequence
@@ -246,23 +247,39 @@ def unplaced(ds: Dataset, mode: str) -> tuple[Dataset, list[Skip]]:
 
 
 def place_file(src: Path, dst: Path, mode: str) -> bool:
-    """Copy or symlink ``src`` to ``dst`` (mode "copy" / "link"); "none" does nothing.
-    Returns whether a file was placed."""
+    """Copy or symlink ``src`` to ``dst`` (mode "copy" / "link"); "none" does nothing;
+    "hardlink" makes a hard link where the file system allows one, else a copy: for files the
+    caller made and removes afterwards (augment's scratch images), where it is a copy that
+    costs nothing. Returns whether a file was placed."""
     if mode == "none" or src is None:
         return False
     src = Path(src)
     if not src.is_file():
         raise DataError("image file not found", src)
     dst.parent.mkdir(parents=True, exist_ok=True)
-    if mode not in ("link", "copy"):
+    if mode not in ("link", "copy", "hardlink"):
         raise ValueError(f"unknown image mode {mode!r}")
     try:
         if mode == "link":
             os.symlink(src.resolve(), dst)
+        elif mode == "hardlink" and _hard_link(src, dst):
+            pass
         else:
             shutil.copyfile(src, dst)
     except OSError as e:
         if e.filename is not None:
             raise
         raise OSError(e.errno, e.strerror, str(dst)) from e  # write() errors name no file
+    return True
+
+
+def _hard_link(src: Path, dst: Path) -> bool:
+    """Whether ``dst`` could be made a hard link to ``src`` (not across file systems, nor
+    where the file system has none)."""
+    try:
+        os.link(src, dst)
+    except OSError as e:
+        if e.errno in (errno.EXDEV, errno.EPERM, errno.EMLINK, errno.ENOTSUP, errno.EOPNOTSUPP):
+            return False
+        raise
     return True

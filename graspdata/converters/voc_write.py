@@ -104,7 +104,7 @@ def _check_write_opts(opts: WriteOptions, dialect: str) -> None:
         raise UsageError(f"angle unit must be rad or deg, not {opts.angle_unit!r}")
     if opts.opening_edge not in ("w", "h"):
         raise UsageError(f"opening edge must be w or h, not {opts.opening_edge!r}")
-    if opts.images not in ("copy", "link", "none"):
+    if opts.images not in ("copy", "link", "none", "hardlink"):
         raise UsageError(f"images must be copy, link or none, not {opts.images!r}")
 
 

@@ -6,7 +6,8 @@ Each sample's images are decoded once and its copies made in one task
 (:func:`graspdata.augment.sample.augment_sample`); copy k of sample ``id`` draws from
 ``sample_seed(seed, id, k)``, so neither worker count nor order matters.
 Augmented images go to a hidden scratch folder inside the staging folder; the format's writer
-then copies them into its own layout (``images="copy"``) and the scratch folder is removed, so
+then places them in its own layout (hard links where the file system allows, else copies) and
+the scratch folder is removed, so
 DST appears whole or not at all.
 """
 
@@ -209,7 +210,7 @@ def augment_dataset(
             _collect(results, rep, secs, out, progress)
         t0 = time.perf_counter()
         wrep = converters.write(
-            Dataset(samples=out, format=fmt), stage, fmt, WriteOptions(images="copy")
+            Dataset(samples=out, format=fmt), stage, fmt, WriteOptions(images="hardlink")
         )
         shutil.rmtree(scratch, ignore_errors=True)
         secs["write"] = time.perf_counter() - t0
