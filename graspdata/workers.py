@@ -72,6 +72,28 @@ def init_worker(initializer: Callable | None = None, *initargs) -> None:
         initializer(*initargs)
 
 
+def forkserver_context(preload: list[str]):
+    """A multiprocessing context whose workers fork from a fork server that has imported the
+    modules ``preload`` once (spawn where there is no fork server: Windows). Measured (OpenCV
+    5.1): a child forked after the parent's OpenCV thread pool has run waits forever in
+    ``cv2.setNumThreads`` on a lock it inherited; fork-server children are safe."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(preload)
+    return ctx
+
+
+def start_forkserver(preload: list[str]) -> None:
+    """Start the fork server of :func:`forkserver_context` now, so that its imports (seconds,
+    for albumentations) run beside the caller's own start-up; a no-op without fork servers."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        from multiprocessing import forkserver
+
+        forkserver_context(preload)
+        forkserver.ensure_running()
+
+
 @contextlib.contextmanager
 def pool(
     jobs: int, initializer: Callable | None = None, initargs: tuple = (), mp_context=None

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .. import converters
+from .. import converters, workers
 from ..errors import UsageError
 from ..limits import MAX_IMAGE_SIDE
 from .common import (
@@ -169,6 +169,8 @@ def augment(
     counted. The default pipeline is the paper's: centre crop, rotation, translation, uniform
     scaling, then blur or sharpen. DST appears whole or not at all.
     """
+    if jobs > 1 and preview is None:  # its imports run while this process makes its own
+        workers.start_forkserver(["graspdata.jobs.augment"])
     from ..augment import DefaultPipeline, load_pipeline
     from ..augment.pipeline import Pipeline
     from ..augment.sample import Encoding

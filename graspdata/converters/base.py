@@ -53,9 +53,10 @@ class ReadOptions:
 @dataclass(frozen=True)
 class WriteOptions:
     """``images``: "copy", "link" (symlink) or "none" ("hardlink": a hard link where
-    possible, else a copy, for image files the caller removes afterwards). ``cornell_style``: "plain" (LF) or
-    "original" (CRLF, trailing space on lines 1–3 of each group). ``naming``: "keep" or
-    "cornell" (pcd0000… in ROOT/01/, with mapping.csv). ``angle_unit`` / ``opening_edge`` as for
+    possible, else a copy, for image files the caller removes afterwards).
+    ``cornell_style``: "plain" (LF) or "original" (CRLF, trailing space on lines 1–3 of each
+    group). ``naming``: "keep" or "cornell" (pcd0000… in ROOT/01/, with mapping.csv).
+    ``angle_unit`` / ``opening_edge`` as for
     reading, applied when writing XML. For the formats with classes and splits (YOLO-OBB):
     ``classes`` the class names in id order (None: the grasp names, sorted);
     ``negative_class`` a class to write negative grasps as (None: left out, counted);

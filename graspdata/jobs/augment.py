@@ -13,7 +13,6 @@ DST appears whole or not at all.
 
 from __future__ import annotations
 
-import multiprocessing
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -98,26 +97,19 @@ def _worker_task(args) -> SampleResult:
     return augment_sample(_WORKER["aug"], *args)
 
 
+#: What the workers' fork server imports once: this module (albumentations with it).
+PRELOAD = [__name__]
+
+
 def _mp_context():
-    """Workers come from a fork server, never a plain fork. Measured (OpenCV 5.1): in a child
-    forked after the parent's OpenCV thread pool has run, ``cv2.setNumThreads`` waits forever on
-    a lock it inherited — and one worker per core needs that call. The fork server is a fresh
-    process that imports this module (and albumentations) once; workers fork from it."""
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("spawn")  # Windows
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload([__name__])
-    return ctx
+    return workers.forkserver_context(PRELOAD)
 
 
 def start_workers_early(jobs: int) -> None:
-    """Start the fork server now (it imports albumentations, ~2 s) so that its start-up
-    overlaps with reading the dataset; a no-op for one job."""
-    if jobs > 1 and "forkserver" in multiprocessing.get_all_start_methods():
-        from multiprocessing import forkserver
-
-        _mp_context()
-        forkserver.ensure_running()
+    """Start the fork server now (it imports albumentations, ~0.5 s) so that its start-up
+    overlaps with the caller's; a no-op for one job."""
+    if jobs > 1:
+        workers.start_forkserver(PRELOAD)
 
 
 def _check_writer(fmt: str, encoding: Encoding) -> None:
