@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -90,15 +91,73 @@ TARGETS[("cornell", "rolabelimg")] = 4000
 REPO = Path(__file__).resolve().parents[1]
 
 
-def convert(tree: Path, src: Path, dst: Path, a: str, b: str) -> float:
-    """Seconds for one whole `graspdata convert` run with the package in ``tree``."""
+def convert(tree: Path, src: Path, dst: Path, a: str, b: str) -> tuple[float, float, float]:
+    """(wall, user CPU, system CPU) seconds of one whole `graspdata convert` run with the
+    package in ``tree``. System time is mostly the kernel creating files: it varies from run
+    to run with the file system's state, which user time does not."""
     exe = [sys.executable, "-m", "graspdata", "convert", str(src), str(dst)]
     exe += ["--from", a, "--to", b, "--images", "none", "--json"]
     env = {**os.environ, "PYTHONPATH": str(tree)}
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     # cwd: not this checkout, which `-m` would put first on sys.path
     subprocess.run(exe, check=True, stdout=subprocess.DEVNULL, env=env, cwd=dst.parent)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, r1.ru_utime - r0.ru_utime, r1.ru_stime - r0.ru_stime
+
+
+def references(src: Path, tmp: Path, repeat: int) -> None:
+    """Two yardsticks of this machine, measured beside the pairs: the issue's "plain
+    ``lxml.etree`` writer" (an element tree per file, ``tostring``, one plain file write; 4.1 s
+    for 10,000 LabelImg2 files where the targets were set) and the file system alone (the same
+    bytes written with ``open``/``write``, no XML)."""
+    from lxml import etree
+
+    from graspdata import converters
+
+    ds = converters.read(src, "labelimg2")
+    rows = [
+        (s.id, np.stack([s.grasps.x, s.grasps.y, s.grasps.w, s.grasps.h, s.grasps.theta], 1))
+        for s in ds.samples
+    ]
+    blobs: list[bytes] = []
+
+    def lxml_writer(out: Path) -> None:
+        for sid, v in rows:
+            root = etree.Element("annotation")
+            etree.SubElement(root, "filename").text = f"{sid}.png"
+            size = etree.SubElement(root, "size")
+            for k, t in (("width", "640"), ("height", "480"), ("depth", "3")):
+                etree.SubElement(size, k).text = t
+            for r in v.tolist():
+                o = etree.SubElement(root, "object")
+                etree.SubElement(o, "type").text = "robndbox"
+                etree.SubElement(o, "name").text = "g"
+                box = etree.SubElement(o, "robndbox")
+                for k, x in zip(("cx", "cy", "w", "h", "angle"), r, strict=True):
+                    etree.SubElement(box, k).text = f"{x:.4f}"
+            data = etree.tostring(root, pretty_print=True)
+            if len(blobs) < len(rows):
+                blobs.append(data)
+            with open(out / f"{sid}.xml", "wb") as f:
+                f.write(data)
+
+    def plain_files(out: Path) -> None:
+        for (sid, _), data in zip(rows, blobs, strict=True):
+            with open(out / f"{sid}.xml", "wb") as f:
+                f.write(data)
+
+    for label, fn in (("plain lxml.etree writer", lxml_writer), ("file system alone", plain_files)):
+        best = float("inf")
+        for k in range(repeat):
+            out = tmp / f"ref{k}"
+            out.mkdir()
+            t0 = time.perf_counter()
+            fn(out)
+            best = min(best, time.perf_counter() - t0)
+            shutil.rmtree(out, ignore_errors=True)
+        print(f"reference, {label}: {len(rows):,} LabelImg2 files in {best:.2f} s")
 
 
 def pairs(tmp: Path, n: int, repeat: int, old: Path | None, only: set | None) -> None:
@@ -108,23 +167,30 @@ def pairs(tmp: Path, n: int, repeat: int, old: Path | None, only: set | None) ->
         convert(REPO, src["labelimg2"], src[fmt], "labelimg2", fmt)
     trees = [("new", REPO)] + ([("old", old)] if old else [])
     head = "  ".join(f"{t + ' files/s':>13}" for t, _ in trees)
-    print(f"{'pair (--images none)':<24}{head}{'  new/old' if old else ''}  target")
+    print(
+        f"{'pair (--images none)':<24}{head}{'  new/old' if old else ''}  {'target':>8}  "
+        "µs/file user+system CPU (" + ", ".join(t for t, _ in trees) + ")"
+    )
     k = 0
     for a in FORMATS:
         for b in FORMATS:
             if a == b or (only and (a, b) not in only):
                 continue
-            best = [float("inf")] * len(trees)
+            best = [(float("inf"), 0.0, 0.0)] * len(trees)
             for _ in range(repeat):  # the trees take turns, so that a load change hits both
                 for i, (_, tree) in enumerate(trees):
                     k += 1
                     best[i] = min(best[i], convert(tree, src[a], tmp / f"out{k}", a, b))
                     shutil.rmtree(tmp / f"out{k}", ignore_errors=True)
-            rates = [n / t for t in best]
+            rates = [n / t for t, _, _ in best]
             cells = "  ".join(f"{r:>13,.0f}" for r in rates)
             ratio = f"  {rates[0] / rates[1]:>7.2f}" if old else ""
             target = TARGETS.get((a, b))
-            print(f"{a + ' -> ' + b:<24}{cells}{ratio}  {f'>= {target:,}' if target else ''}")
+            cpu = "  ".join(f"{1e6 * u / n:.0f}+{1e6 * y / n:.0f}" for _, u, y in best)
+            print(
+                f"{a + ' -> ' + b:<24}{cells}{ratio}  {f'>= {target:,}' if target else '':>8}"
+                f"  {cpu}"
+            )
 
 
 def main() -> None:
@@ -142,6 +208,7 @@ def main() -> None:
         grasps = make_labelimg2(src, args.files, rng)
         print(f"{args.files} samples, {grasps} grasps; load: {os.getloadavg()[0]:.2f} (1 min)")
         only = {tuple(x.split(":")) for x in args.only.split(",")} if args.only else None
+        references(src, tmp, args.repeat)
         pairs(tmp, args.files, args.repeat, args.old, only)
 
         from graspdata import converters

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import signal
 import tempfile
@@ -69,10 +70,23 @@ def atomic_write_text(path: Path, text: str, newline: str = "\n") -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+# A relative path of plain parts (ASCII letters, digits, "_", ".", "-"; each part starting
+# with a letter, digit or "_", so never "." or ".."): its own output key, nothing to check.
+_PLAIN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*(?:/[A-Za-z0-9_][A-Za-z0-9_.-]*)*")
+
+
+def is_plain(relative: str) -> bool:
+    """Whether ``relative`` needs no check to stay inside the output folder (see
+    :func:`output_key`): the fast path of the writers' many file names."""
+    return _PLAIN.fullmatch(relative) is not None
+
+
 def output_key(relative: str | os.PathLike) -> str:
     """The relative path ``relative`` names once written (``\\`` as ``/``, ``a//b`` and
     ``./a`` collapsed); DataError for an absolute path or any ``..`` that would leave the
     output folder. Two names with one key are one file."""
+    if isinstance(relative, str) and _PLAIN.fullmatch(relative):
+        return relative
     rel = PurePosixPath(str(relative).replace("\\", "/"))
     if rel.is_absolute() or any(part == ".." for part in rel.parts) or str(rel) in ("", "."):
         raise DataError(f"output path {str(relative)!r} would leave the output folder")
@@ -83,6 +97,8 @@ def output_key(relative: str | os.PathLike) -> str:
 
 def safe_join(root: Path, relative: str | os.PathLike) -> Path:
     """``root / relative``, refusing absolute paths and any ``..`` that would leave ``root``."""
+    if isinstance(relative, str) and _PLAIN.fullmatch(relative):
+        return Path(root, relative)
     return Path(root, *PurePosixPath(output_key(relative)).parts)
 
 

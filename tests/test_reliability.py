@@ -431,3 +431,41 @@ def test_a_missing_optional_dependency_is_one_line_naming_the_extra(monkeypatch,
         lines[-1].startswith("error: this command needs torch") and "graspdata[train]" in lines[-1]
     )
     assert "Traceback" not in r.output
+
+
+@pytest.mark.parametrize(
+    "name,plain",
+    [
+        ("a", True),
+        ("01/pcd0100", True),
+        ("a.b-c_d/e.xml", True),
+        ("a..b", True),  # a file name, not a parent folder
+        ("..", False),
+        ("../x", False),
+        ("a/../../x", False),
+        ("./a", False),
+        ("a//b", False),
+        ("/abs", False),
+        ("a\\b", False),
+        (".hidden", False),
+        ("a/", False),
+        ("", False),
+        ("é", False),
+        ("a\0b", False),
+    ],
+)
+def test_plain_output_paths_take_the_fast_path_and_keep_their_key(tmp_path, name, plain):
+    """The writers' fast path (outputs.is_plain) only takes names whose key the general rule
+    gives unchanged, and leaves everything that could leave the folder to that rule."""
+    from pathlib import PurePosixPath
+
+    from graspdata.errors import DataError
+    from graspdata.outputs import is_plain, output_key, safe_join
+
+    assert is_plain(name) is plain
+    if plain:
+        assert output_key(name) == str(PurePosixPath(name)) == name
+        assert safe_join(tmp_path, name) == tmp_path.joinpath(*name.split("/"))
+    elif ".." in name.split("/") or name.startswith("/") or "\0" in name or not name:
+        with pytest.raises(DataError):
+            output_key(name)

@@ -22,14 +22,13 @@ from __future__ import annotations
 import csv
 import io
 import os
-import re
 from pathlib import Path
 
 import numpy as np
 
 from ..dataset import Dataset, Sample
 from ..errors import Skip, UsageError
-from ..outputs import safe_join, write_new
+from ..outputs import is_plain, safe_join, write_new
 from ..schema import GraspSet
 from .base import ReadOptions, WriteOptions, WriteReport, head_lines
 from .cornell_images import place_depth, place_image
@@ -50,7 +49,6 @@ HOLDS_EMPTY = True  # an empty cpos.txt
 ANGLE_UNIT = None  # corners only
 DATA = ("line_ends",)  # (N, 4) str: what followed the numbers on each line, as read
 
-_PLAIN_ID = re.compile(r"(?:01/)?[A-Za-z0-9_][A-Za-z0-9_.-]*")  # needs no safe_join check
 _KIND = {True: "positive grasps", False: "negative grasps"}
 
 __all__ = ["NAME", "find", "read_file", "sniff", "write"]
@@ -159,7 +157,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
     for i, s in enumerate(ds.samples):
         sid = f"pcd{i:0{width}d}" if cornell else s.id
         rel = f"01/{sid}" if cornell else sid
-        base = f"{out}/{rel}" if _PLAIN_ID.fullmatch(rel) else str(safe_join(out, rel))
+        base = f"{out}/{rel}" if is_plain(rel) else str(safe_join(out, rel))
         parent = os.path.dirname(base)
         if parent not in made:
             os.makedirs(parent, exist_ok=True)
