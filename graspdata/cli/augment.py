@@ -124,7 +124,8 @@ def _crop(value: str | None) -> tuple[int, int] | None:
 @click.option(
     "--png-level",
     type=click.IntRange(0, 9),
-    help="PNG zlib level: 0 stores (fastest, largest), 9 packs most [default: 1].",
+    help="PNG compression: 1-3 ISA-L's fast deflate, 4-9 zlib's (smaller, slower), 0 stores "
+    "(largest) [default: 1].",
 )
 @click.option(
     "--quality",
