@@ -18,11 +18,11 @@ variant beside the first one measured in the same run:
 - ``workers=1``: one DataLoader worker process preparing batches beside the step;
 - ``threads=N``: torch intra-op threads (default: torch's, one per core).
 
-``torch.compile`` is not among them: on 2 shared cores its compilation alone would take longer
-than the runs measured here.
+``--compile-rounds N``: ``torch.compile`` against eager, one step alternated N times, and
+what the first compiled step (the compilation) costs.
 
     python bench/bench_train_steps.py [--variants baseline,contiguous,workers=1]
-        [--train 400] [--val 200] [--ab-rounds 4] [--quick]
+        [--train 400] [--val 200] [--ab-rounds 4] [--compile-rounds 6] [--quick]
 
 Prints figures; asserts nothing. On a shared machine wall time follows the load: the CPU
 columns, and variants compared within one run, are what to read.
@@ -184,6 +184,46 @@ def interleaved(train_s, val_s, work: Path, rounds: int) -> None:
         )
 
 
+def compiled(train_s, val_s, work: Path, rounds: int) -> None:
+    """``torch.compile`` (inductor) against eager on one training step, alternated on the
+    same batch after the compiled model's first step, which compiles forward and backward
+    and is timed on its own: what compiling costs once against what it saves a step."""
+    import statistics
+
+    runs = {}
+    for name in ("eager", "torch.compile"):
+        cfg = preset("synthetic", batch_size=16, epochs=1, log_every=0)
+        runs[name] = loop._start(
+            train_s, val_s, cfg, work / f"compile-{name}", False, dist.setup(), lambda m: None
+        )
+    runs["torch.compile"].net = torch.compile(runs["torch.compile"].net)
+    batch = next(iter(runs["eager"].loader))
+    times: dict[str, list[tuple[float, float]]] = {n: [] for n in runs}
+    first = {}
+    for i in range(rounds + 2):
+        for name, run in runs.items():
+            run.net.train()
+            w0, c0 = time.perf_counter(), time.process_time()
+            run.step({k: v.clone() for k, v in batch.items()}, "compile")
+            t = (time.perf_counter() - w0, time.process_time() - c0)
+            if i == 0:
+                first[name] = t
+            elif i > 1:  # the second round still settles
+                times[name].append(t)
+    print(f"torch.compile, one step (batch 16, 256 px), {rounds} alternated rounds:")
+    print(
+        f"  first compiled step (compiles forward and backward): {first['torch.compile'][0]:.0f}"
+        f" s wall, {first['torch.compile'][1]:.0f} CPU-s (eager's first: "
+        f"{first['eager'][0]:.1f} s)"
+    )
+    for name, ts in times.items():
+        w, c = [t[0] for t in ts], [t[1] for t in ts]
+        print(
+            f"  {name:14s} CPU {min(c):5.2f} s least, {statistics.median(c):5.2f} s median; "
+            f"wall {min(w):5.2f} s least, {statistics.median(w):5.2f} s median"
+        )
+
+
 def cycle(r: dict, clock: str, steps: int, val_images: int) -> dict:
     """Seconds of the benchmark's cycle (``steps`` steps, one validation on ``val_images``
     images, one checkpoint) from a run's per-step, per-image and per-save costs."""
@@ -231,6 +271,9 @@ def main() -> None:
     ap.add_argument("--val", type=int, default=200, help="held-out scenes")
     ap.add_argument("--ab-rounds", type=int, default=4, help="alternated steps (0: none)")
     ap.add_argument("--quick", action="store_true", help="tiny: checks that it runs")
+    ap.add_argument(
+        "--compile-rounds", type=int, default=0, help="torch.compile against eager (0: not run)"
+    )
     args = ap.parse_args()
     n_train, n_val = (32, 16) if args.quick else (args.train, args.val)
     epochs = 1
@@ -251,6 +294,8 @@ def main() -> None:
 
         if args.ab_rounds:
             interleaved(tr.samples, va.samples, work, 1 if args.quick else args.ab_rounds)
+        if args.compile_rounds:
+            compiled(tr.samples, va.samples, work, args.compile_rounds)
         base = None
         for v in args.variants.split(","):
             r = profile(tr.samples, va.samples, v, epochs, work)
