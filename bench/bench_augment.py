@@ -7,7 +7,7 @@ workers: this process adopts them as a sub-reaper) and KiB per output image.
 
 Images are real Jacquard scenes (conformance corpus) cropped to 4:3 and resized to 640×480;
 grasps are 10 of each scene's own, scaled alike.
-Run: `python bench/bench_augment.py [--quick] [--only end-to-end] [--baseline REV]`.
+Run: `python bench/bench_augment.py [--quick] [--only end-to-end] [--copies 4] [--baseline REV]`.
 Prints figures; asserts nothing (speed is measured here, never in tests)."""
 
 from __future__ import annotations
@@ -302,6 +302,12 @@ def main() -> None:
     ap.add_argument("--baseline", default="1ff59b1", help="Old code to compare (a git rev).")
     ap.add_argument("--rounds", type=int, default=2, help="End-to-end runs of each setting.")
     ap.add_argument("--only", choices=["memory", "encoders", "end-to-end"], help="One part.")
+    ap.add_argument(
+        "--copies",
+        type=int,
+        default=4,
+        help="End to end: copies of each of the 100 files (more: start-up weighs less).",
+    )
     args = ap.parse_args()
     if not CORPUS.is_dir():
         sys.exit(f"needs the Jacquard scenes at {CORPUS}")
@@ -321,7 +327,7 @@ def main() -> None:
     if args.only in (None, "encoders"):
         encoders(n_scenes)
     if args.only in (None, "end-to-end"):
-        n_img, copies = (20, 2) if args.quick else (100, 4)
+        n_img, copies = (20, 2) if args.quick else (100, args.copies)
         end_to_end_table(n_img, copies, 2, args.baseline, 1 if args.quick else args.rounds)
 
 
