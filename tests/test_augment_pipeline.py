@@ -304,13 +304,17 @@ def test_sample_seed_is_stable_across_processes():
 
 
 def test_no_torch_import_and_no_update_check():
-    """albumentations would import torch (when installed) and ask pypi.org for updates."""
+    """albumentations would import torch (when installed) and ask pypi.org for updates; and
+    a process that does not augment (the parent of augment's workers) does not import it."""
     code = (
-        "import os, sys, graspdata.augment, graspdata.jobs.augment; "
-        "print('torch' in sys.modules, os.environ.get('NO_ALBUMENTATIONS_UPDATE'))"
+        "import os, sys, graspdata.augment.pipeline, graspdata.jobs.augment; "
+        "print('albumentations' in sys.modules); "
+        "from graspdata.augment import GraspAugmenter; "
+        "print('torch' in sys.modules, os.environ.get('NO_ALBUMENTATIONS_UPDATE'), "
+        "'albumentations' in sys.modules)"
     )
     env = {k: v for k, v in os.environ.items() if k != "NO_ALBUMENTATIONS_UPDATE"}
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
     )
-    assert out.stdout.split() == ["False", "1"]
+    assert out.stdout.split() == ["False", "False", "1", "True"]

@@ -49,6 +49,9 @@ def _as_pipeline(pipeline) -> Pipeline:
         return DefaultPipeline()
     if hasattr(pipeline, "build") and hasattr(pipeline, "size_dependent"):
         return pipeline
+    from ._albumentations import load
+
+    load()  # albumentations, imported quietly, before its submodules
     from albumentations.core.composition import BaseCompose
 
     if isinstance(pipeline, BaseCompose) and type(pipeline).__name__ in _COMPOSES:
@@ -96,7 +99,9 @@ class GraspAugmenter:
         key = (width, height) if self.pipeline.size_dependent else None
         c = self._composes.get(key)
         if c is None:
-            import albumentations as A
+            from ._albumentations import load
+
+            A = load()
 
             with warnings.catch_warnings():
                 # A pipeline of pixel-only steps is fine: the corners just stay where they are.

@@ -62,6 +62,9 @@ def _targets(t: Any) -> tuple:
 
 
 def _walk(transforms, path: str = "") -> Iterator[tuple[str, Any]]:
+    from ._albumentations import load
+
+    load()  # albumentations, imported quietly, before its submodules
     from albumentations.core.composition import BaseCompose
 
     for i, t in enumerate(transforms):
@@ -88,6 +91,9 @@ def _pairs(value: Any) -> list[tuple[float, float]]:
 
 def refusal(t: Any) -> str | None:
     """Why transform ``t`` (not a composition) is refused, or None when it is accepted."""
+    from ._albumentations import load
+
+    load()  # albumentations, imported quietly, before its submodules
     from albumentations import Affine
     from albumentations.core.composition import BaseCompose
     from albumentations.core.transforms_interface import DualTransform, ImageOnlyTransform

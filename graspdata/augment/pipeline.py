@@ -87,7 +87,9 @@ class DefaultPipeline:
         return side, side
 
     def build(self, width: int, height: int) -> list:
-        import albumentations as A
+        from ._albumentations import load
+
+        A = load()
 
         cw, ch = self.crop_size(width, height)
         const = {"border_mode": cv2.BORDER_CONSTANT, "fill": 0, "fill_mask": 0}
@@ -127,7 +129,9 @@ class DefaultPipeline:
 
     def to_json(self, width: int, height: int) -> str:
         """albumentations' JSON of this pipeline for images of one size (to edit and reload)."""
-        import albumentations as A
+        from ._albumentations import load
+
+        A = load()
 
         return json.dumps(A.to_dict(A.Compose(self.build(width, height))), indent=2)
 
@@ -147,7 +151,9 @@ class FixedPipeline:
         return list(self.transforms)
 
     def describe(self) -> dict:
-        import albumentations as A
+        from ._albumentations import load
+
+        A = load()
 
         return {"pipeline": self.source, "transforms": A.to_dict(A.Compose(list(self.transforms)))}
 
@@ -156,7 +162,9 @@ def from_dict(data: object, source: str = "pipeline") -> FixedPipeline:
     """A pipeline from albumentations' serialised form: ``A.to_dict(compose)`` (a Compose's
     inner transforms are used; its keypoint and target settings are replaced by graspdata's),
     or a single transform's dict."""
-    import albumentations as A
+    from ._albumentations import load
+
+    A = load()
     from albumentations.core.composition import BaseCompose
 
     if not isinstance(data, dict):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .. import converters, workers
+from .. import converters
 from ..errors import UsageError
 from ..limits import MAX_IMAGE_SIDE
 from .common import (
@@ -170,13 +170,13 @@ def augment(
     counted. The default pipeline is the paper's: centre crop, rotation, translation, uniform
     scaling, then blur or sharpen. DST appears whole or not at all.
     """
-    if jobs > 1 and preview is None:  # its imports run while this process makes its own
-        workers.start_forkserver(["graspdata.jobs.augment"])
-    from ..augment import DefaultPipeline, load_pipeline
-    from ..augment.pipeline import Pipeline
+    from ..augment.pipeline import DefaultPipeline, Pipeline, load_pipeline
     from ..augment.sample import Encoding
-    from ..jobs.augment import AugmentOptions
+    from ..jobs.augment import AugmentOptions, start_workers_early
     from ..jobs.augment import augment as run
+
+    if preview is None:  # the workers' fork server imports while this process reads SRC
+        start_workers_early(jobs)
 
     given = {k: v for k, v in default_opts.items() if k in _DEFAULT_ONLY and v is not None}
     if pipeline_file is not None:

@@ -19,8 +19,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import converters, workers
-
-# albumentations, loaded quietly by graspdata.augment: once, in the fork server too
 from ..augment.augmenter import GraspAugmenter
 from ..augment.pipeline import Pipeline
 from ..augment.sample import Encoding, SampleResult, augment_sample
@@ -97,8 +95,9 @@ def _worker_task(args) -> SampleResult:
     return augment_sample(_WORKER["aug"], *args)
 
 
-#: What the workers' fork server imports once: this module (albumentations with it).
-PRELOAD = [__name__]
+#: What the workers' fork server imports once: this module and albumentations (quietly). This
+#: process imports albumentations only when it augments itself (one job).
+PRELOAD = [__name__, "graspdata.augment._albumentations"]
 
 
 def _mp_context():
