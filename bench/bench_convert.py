@@ -91,12 +91,15 @@ TARGETS[("cornell", "rolabelimg")] = 4000
 REPO = Path(__file__).resolve().parents[1]
 
 
-def convert(tree: Path, src: Path, dst: Path, a: str, b: str) -> tuple[float, float, float]:
+def convert(
+    tree: Path, src: Path, dst: Path, a: str, b: str, jobs: int = 1
+) -> tuple[float, float, float]:
     """(wall, user CPU, system CPU) seconds of one whole `graspdata convert` run with the
     package in ``tree``. System time is mostly the kernel creating files: it varies from run
     to run with the file system's state, which user time does not."""
     exe = [sys.executable, "-m", "graspdata", "convert", str(src), str(dst)]
     exe += ["--from", a, "--to", b, "--images", "none", "--json"]
+    exe += ["-j", str(jobs)] if jobs > 1 else []
     env = {**os.environ, "PYTHONPATH": str(tree)}
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
@@ -160,7 +163,9 @@ def references(src: Path, tmp: Path, repeat: int) -> None:
         print(f"reference, {label}: {len(rows):,} LabelImg2 files in {best:.2f} s")
 
 
-def pairs(tmp: Path, n: int, repeat: int, old: Path | None, only: set | None) -> None:
+def pairs(
+    tmp: Path, n: int, repeat: int, old: Path | None, only: set | None, jobs: int = 1
+) -> None:
     src = {"labelimg2": tmp / "labelimg2"}
     for fmt in {a for a, _ in only} - {"labelimg2"} if only else FORMATS[1:]:
         src[fmt] = tmp / f"src-{fmt}"
@@ -180,7 +185,7 @@ def pairs(tmp: Path, n: int, repeat: int, old: Path | None, only: set | None) ->
             for _ in range(repeat):  # the trees take turns, so that a load change hits both
                 for i, (_, tree) in enumerate(trees):
                     k += 1
-                    best[i] = min(best[i], convert(tree, src[a], tmp / f"out{k}", a, b))
+                    best[i] = min(best[i], convert(tree, src[a], tmp / f"out{k}", a, b, jobs))
                     shutil.rmtree(tmp / f"out{k}", ignore_errors=True)
             rates = [n / t for t, _, _ in best]
             cells = "  ".join(f"{r:>13,.0f}" for r in rates)
@@ -199,6 +204,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--old", type=Path, help="a folder holding an older graspdata package")
     ap.add_argument("--only", help="pairs to run, e.g. labelimg2:cornell,cornell:labelimg2")
+    ap.add_argument("--jobs", type=int, default=1, help="`convert -j` (reader processes)")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     tmp = Path(tempfile.mkdtemp(prefix="bench_convert_"))
@@ -209,7 +215,9 @@ def main() -> None:
         print(f"{args.files} samples, {grasps} grasps; load: {os.getloadavg()[0]:.2f} (1 min)")
         only = {tuple(x.split(":")) for x in args.only.split(",")} if args.only else None
         references(src, tmp, args.repeat)
-        pairs(tmp, args.files, args.repeat, args.old, only)
+        if args.jobs > 1:
+            print(f"convert -j {args.jobs}")
+        pairs(tmp, args.files, args.repeat, args.old, only, args.jobs)
 
         from graspdata import converters
 
