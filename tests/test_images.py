@@ -315,6 +315,52 @@ def test_listing_finds_what_a_stat_per_candidate_finds(tmp_path):
         assert plain == fast == (want, None), stem
 
 
+def test_listing_keys_all_names_as_one_by_one():
+    """The keys of a list of names, made at once for plain names, are each name's own key
+    (None for a name a listing cannot tell: a separator, non-ASCII, "", ".", "..")."""
+    from graspdata.converters.images import _key, _keys
+
+    cases = [
+        ["a.png", "A.PNG", "x.b", "pcd0100r.tiff"],
+        ["a.png", "é.png"],
+        ["a/b.png", "c.png"],
+        ["", "d.png"],
+        [".", "..", "e.png"],
+        ["f\x00g.png", "h.png"],
+        [],
+    ]
+    for names in cases:
+        assert _keys(names) == [_key(n) for n in names], names
+
+
+def test_listing_finds_the_path_text_as_a_stat_does(tmp_path):
+    """<path> is tried where the search found nothing: with a listing, a plain name beside
+    the XML is ruled out by it, other paths are still looked up on disk; the same image (or
+    none) as without a listing."""
+    from graspdata.converters.images import Listing, voc_image
+
+    ann = tmp_path / "ann"
+    png(ann / "other.PNG")
+    png(tmp_path / "up.png")
+    png(ann / "sub" / "deep.png")
+    cases = {  # <path> -> expected image
+        "other.PNG": ann / "other.PNG",
+        "OTHER.png": None,  # case-sensitive file system: not the same file
+        "missing.png": None,
+        "../up.png": ann / "../up.png",
+        "sub/deep.png": ann / "sub/deep.png",
+        str(tmp_path / "up.png"): tmp_path / "up.png",
+    }
+    listed = ReadOptions(listing=Listing(), allow_outside_images=True)
+    plain = ReadOptions(allow_outside_images=True)
+    for text, want in cases.items():
+        if text == "OTHER.png" and (ann / "OTHER.png").exists():
+            want = ann / "OTHER.png"  # a case-insensitive file system finds it
+        xml = ann / "x.xml"
+        assert voc_image(xml, tmp_path, plain, "nothing.png", text) == (want, None), text
+        assert voc_image(xml, tmp_path, listed, "nothing.png", text) == (want, None), text
+
+
 def test_listing_is_one_read_s_snapshot(tmp_path):
     """A folder is listed once per read: an image added after that is found by the next read
     (a new listing), not by the one already made."""

@@ -82,9 +82,16 @@ def search(
 ) -> Iterator[str]:
     """Candidate paths in order: in each of :func:`search_folders`, every name of ``names``."""
     listing = opts.listing
-    keys = [_key(n) for n in names] if listing is not None else []
-    for folder in search_folders(annotation, root, opts.images_dir, siblings, listing):
-        there = listing.names(folder) if listing is not None else None
+    if listing is None:
+        for folder in search_folders(annotation, root, opts.images_dir, siblings):
+            yield from (os.path.join(folder, n) for n in names)
+        return
+    keys = _keys(names)
+    wanted = None if None in keys else frozenset(keys)
+    for folder in listing.folders(annotation, root, opts.images_dir, siblings):
+        there = listing.names(folder)
+        if there is not None and wanted is not None and there.isdisjoint(wanted):
+            continue  # the usual miss: no name is in the folder, one set operation
         for i, n in enumerate(names):
             if there is None or keys[i] is None or keys[i] in there:
                 yield os.path.join(folder, n)
@@ -117,6 +124,7 @@ class Listing:
 
     def __init__(self) -> None:
         self._names: dict[str, frozenset[str] | None] = {}
+        self._folders: dict[tuple, list[str]] = {}
 
     def names(self, folder: str) -> frozenset[str] | None:
         """The lower-case names in ``folder``; None when it cannot be listed."""
@@ -126,6 +134,36 @@ class Listing:
             except OSError:
                 self._names[folder] = None
         return self._names[folder]
+
+    def folders(
+        self, annotation: Path, root: Path, images_dir: Path | None, siblings: Sequence[str]
+    ) -> list[str]:
+        """:func:`search_folders` with this listing, found once per annotation folder (the
+        folders that exist are a snapshot of the read, as the names are)."""
+        d = os.path.dirname(os.fspath(annotation))
+        key = (d, None if images_dir is None else (os.fspath(root), images_dir), *siblings)
+        if key not in self._folders:
+            self._folders[key] = search_folders(annotation, root, images_dir, siblings, self)
+        return self._folders[key]
+
+    def may_hold(self, folder: str, name: str) -> bool:
+        """False only when ``name`` is certainly not in ``folder`` (see the class)."""
+        there, key = self.names(folder), _key(name)
+        return there is None or key is None or key in there
+
+
+def _keys(names: Sequence[str]) -> list[str | None]:
+    """:func:`_key` of each of ``names``: at once for plain ASCII names (the usual case)."""
+    joined = "\x00".join(names)
+    if joined.isascii() and all(s not in joined for s in _SEPS):
+        low = joined.lower().split("\x00")
+        if len(low) == len(names) and _ODD_NAMES.isdisjoint(low):
+            return list(low)
+    return [_key(n) for n in names]
+
+
+_SEPS = tuple(s for s in (os.sep, os.altsep) if s)
+_ODD_NAMES = frozenset(("", ".", ".."))
 
 
 def _key(name: str) -> str | None:
@@ -194,12 +232,17 @@ def voc_image(
     """A VOC XML's image: ``<filename>`` (see :func:`image_names`), then the XML's own stem
     (LabelImg names each XML after its image), in the search folders; then ``<path>`` (often
     the annotator's disk) where that file exists."""
-    annotation = Path(annotation)
-    root = Path(root) if root is not None else annotation.parent
+    annotation = annotation if isinstance(annotation, Path) else Path(annotation)
+    root = root if isinstance(root, Path) else annotation.parent if root is None else Path(root)
     names = dict.fromkeys(image_names(filename) if filename else ())
     names.update(dict.fromkeys(image_names(annotation.stem)))
     text = path_text.strip() if path_text else ""
-    given = (annotation.parent / t for t in (text,) if t)  # only made when the search fails
+    listing = opts.listing
+    given = (  # only made when the search fails
+        annotation.parent / t
+        for t in (text,)
+        if t and (listing is None or listing.may_hold(os.path.dirname(annotation) or ".", t))
+    )
     cands: Iterable[str | Path] = chain(search(annotation, root, opts, list(names)), given)
     return pick(cands, annotation, root, opts)
 
