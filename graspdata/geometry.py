@@ -43,7 +43,8 @@ def corners_from_params(
     x, y, w, h, theta = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (x, y, w, h, theta))
     cos, sin = np.cos(theta), np.sin(theta)
     ux, uy, vx, vy = cos * (w / 2), sin * (w / 2), -sin * (h / 2), cos * (h / 2)
-    out = np.empty((*np.broadcast_shapes(x.shape, y.shape, ux.shape), 4, 2))
+    same = x.shape == y.shape == ux.shape  # the usual case; broadcast_shapes costs µs
+    out = np.empty((*(x.shape if same else np.broadcast_shapes(x.shape, y.shape, ux.shape)), 4, 2))
     # p_k = (c ± u) ± v: the very floats of c - u - v, c + u - v, ... (a sign is exact)
     out[:, :, 0] = x[:, None] + _SIGN_U * ux[:, None] + _SIGN_V * vx[:, None]
     out[:, :, 1] = y[:, None] + _SIGN_U * uy[:, None] + _SIGN_V * vy[:, None]

@@ -23,7 +23,7 @@ from .. import workers
 from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip, UsageError
 from ..outputs import output_key
-from .base import ReadOptions, WriteOptions, WriteReport, walk
+from .base import ReadOptions, WriteOptions, WriteReport, walk_skips
 from .images import Listing, unplaced
 from .protocol import Format
 
@@ -142,7 +142,7 @@ def read(
             if progress is not None:
                 progress(len(results), len(files))
     ds = Dataset(format=fmt, root=root)
-    ds.skips.extend(walk(path)[1])
+    ds.skips.extend(walk_skips(path))
     for samples, skips in results:
         ds.samples.extend(samples)
         ds.skips.extend(skips)

@@ -110,6 +110,18 @@ def walk(root: Path, pattern: str = "*") -> tuple[list[Path], list[Skip]]:
     root = Path(root)
     if not root.is_dir():
         return ([root] if root.is_file() and root.match(pattern) else []), []
+    files, left = _walk(root, pattern)
+    return [Path(f) for f in files], left
+
+
+def walk_skips(root: Path) -> list[Skip]:
+    """The Skips of :func:`walk` (pattern ``*``), without making a Path of every file."""
+    root = Path(root)
+    return _walk(root, "*")[1] if root.is_dir() else []
+
+
+def _walk(root: Path, pattern: str) -> tuple[list[str], list[Skip]]:
+    """:func:`walk` of a folder, its files as strings."""
     match = re.compile(fnmatch.translate(pattern)).match
     files: list[str] = []
     left: list[Skip] = []
@@ -160,7 +172,7 @@ def walk(root: Path, pattern: str = "*") -> tuple[list[Path], list[Skip]]:
             if is_dir or match(name):
                 left.append(Skip(path, f"{why}: left out", None, 0))
     files.sort(key=lambda f: f.split(os.sep))  # the order of Path objects: by parts
-    return [Path(f) for f in files], sorted(left, key=lambda k: k.file)
+    return files, sorted(left, key=lambda k: k.file)
 
 
 def walk_files(root: Path, pattern: str) -> list[Path]:

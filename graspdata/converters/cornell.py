@@ -70,7 +70,7 @@ def read_file(
 ) -> tuple[list[Sample], list[Skip]]:
     """One sample: the key file's rectangles (positive; ``cneg`` keys negative) plus the
     sibling ``cneg.txt`` of a ``cpos.txt`` (negative)."""
-    path = Path(path)
+    path = path if isinstance(path, Path) else Path(path)
     edge = getattr(opts or ReadOptions(), "cornell_edge", "first")
     image_skips: dict[str, Skip] = {}
     files = sample_files(path, root, opts or ReadOptions(), image_skips)

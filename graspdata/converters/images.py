@@ -217,7 +217,8 @@ def locate(
 ) -> tuple[Path | None, Skip | None]:
     """:func:`pick` over :func:`search`: the file one of ``names`` names, where the rule finds
     it. ``root`` None means the annotation's folder."""
-    root = Path(root) if root is not None else Path(os.path.dirname(annotation) or ".")
+    if not isinstance(root, Path):
+        root = Path(root) if root is not None else Path(os.path.dirname(annotation) or ".")
     cands = search(annotation, root, opts, names, siblings)
     return pick(cands, annotation, root, opts, what, siblings)
 

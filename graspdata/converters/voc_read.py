@@ -25,6 +25,7 @@ from ..errors import DataError, Skip, UsageError
 from ..geometry import corners_from_params
 from ..schema import GraspSet, wrap_pi
 from .base import (
+    MAX_VALUE,
     TOO_LARGE,
     ReadOptions,
     finite_rows,
@@ -192,7 +193,7 @@ def read_file(
     ``<object>`` is read into columns as it ends, so memory follows the grasps, not the tree."""
     opts = opts or ReadOptions()
     _check_read_opts(opts)
-    path = Path(path)
+    path = path if isinstance(path, Path) else Path(path)
     fpath = str(path)
     skips: list[Skip] = []
     first: dict[str, etree._Element] = {}  # the first <folder>, <filename>, <path>, <size>
@@ -340,6 +341,8 @@ def _check_rows(arr, bb, lines, big_angles, deg: bool, path: Path, skips: list[S
     any_bb = bool(bb.any())
     if deg:
         arr[~bb, 4] = np.deg2rad(arr[~bb, 4])
+    if not any_bb and _all_good(arr, deg):
+        return np.ones(len(arr), bool)
     with np.errstate(invalid="ignore"):
         finite = finite_rows(arr)
         if any_bb:
@@ -379,6 +382,17 @@ def _check_rows(arr, bb, lines, big_angles, deg: bool, path: Path, skips: list[S
     return ok
 
 
+def _all_good(arr: np.ndarray, deg: bool) -> bool:
+    """Whether every row (cx, cy, w, h, α) passes :func:`_check_rows` (a few reductions; a
+    NaN anywhere is False): then nothing is skipped and no angle is above 2π."""
+    if not len(arr):
+        return False
+    a = np.abs(arr)
+    if not (a.max() <= MAX_VALUE and arr[:, 2:4].min() > 0):
+        return False
+    return deg or bool(a[:, 4].max() <= TWO_PI + ANGLE_EPS)
+
+
 def tool_corners(cx, cy, w, h, a) -> np.ndarray:
     """(N, 4, 2) corners as LabelImg2 / roLabelImg build them from (cx, cy, w, h, α):
     p0 = (cx − w/2·cosα + h/2·sinα, cy − w/2·sinα − h/2·cosα), and likewise, which is the
@@ -393,12 +407,13 @@ def _grasps(
     ones → a GraspSet in file order, with the per-grasp ``data`` columns."""
     n = rows.shape[0]
     cx, cy, w, h, a = rows.T.copy()
-    if is_bb.any():
+    any_bb = bool(is_bb.any())
+    if any_bb:
         x0, y0, x1, y1 = rows[is_bb, :4].T
         cx[is_bb], cy[is_bb] = (x0 + x1) / 2, (y0 + y1) / 2
         w[is_bb], h[is_bb] = x1 - x0, y1 - y0
     corners = tool_corners(cx, cy, w, h, a)
-    if is_bb.any():
+    if any_bb:
         corners[is_bb] = rows[is_bb][:, [[0, 1], [2, 1], [2, 3], [0, 3]]]
     if opening_h:
         # The opening is the XML h edge p1→p2: start the corners there (same polygon).
