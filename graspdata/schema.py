@@ -120,6 +120,19 @@ class GraspSet:
         cols = {f: np.concatenate([getattr(s, f) for s in sets]) for f in _FIELDS}
         return cls(**cols, data=_concat_data(sets))
 
+    def __reduce__(self):
+        """Pickled as one float64 array of the corners and the float columns (one array to
+        pickle instead of seven: samples cross process boundaries in parallel reads), when
+        they are float64 of the usual shapes; as a plain dataclass otherwise."""
+        n = len(self)
+        floats = (self.corners, self.x, self.y, self.w, self.h, self.theta, self.score)
+        if all(a.dtype == np.float64 for a in floats) and self.corners.shape == (n, 4, 2):
+            if all(a.shape == (n,) for a in floats[1:]):
+                packed = np.concatenate([a.ravel() for a in floats])
+                attrs = (self.label, self.name, self.sample, self.data)
+                return (_unpack, (packed, *attrs))
+        return (_plain, tuple(getattr(self, f) for f in (*_FIELDS, "data")))
+
     # -- access -------------------------------------------------------------------------------
     def __len__(self) -> int:
         return self.corners.shape[0]
@@ -201,6 +214,25 @@ class GraspSet:
 
     def negatives(self) -> GraspSet:
         return self[~self.label]
+
+
+def _unpack(packed: np.ndarray, label, name, sample, data) -> GraspSet:
+    """A GraspSet from :meth:`GraspSet.__reduce__`'s packed floats (views of one array; the
+    columns were checked when the set was made, so they are not checked again)."""
+    n = len(label)
+    cols = [packed[8 * n + i * n : 8 * n + (i + 1) * n] for i in range(6)]
+    g = object.__new__(GraspSet)
+    fields = dict(zip(("x", "y", "w", "h", "theta", "score"), cols, strict=True))
+    fields.update(corners=packed[: 8 * n].reshape(n, 4, 2), label=label, name=name)
+    fields.update(sample=sample, data=data)
+    for k, v in fields.items():
+        object.__setattr__(g, k, v)
+    return g
+
+
+def _plain(*columns) -> GraspSet:
+    """A GraspSet from its fields in order (data last), as the dataclass builds it."""
+    return GraspSet(*columns)
 
 
 _GEOMETRY: Sequence[str] = ("corners", "x", "y", "w", "h", "theta")

@@ -55,3 +55,50 @@ def test_check_rows_shortcut_changes_no_answer(monkeypatch, deg):
     slow = [_check(r, deg) for r in cases]
     assert fast == slow
     assert fast[0][0] == [True] * 12 and any(f[0] == "error" for f in fast) != deg
+
+
+def _same_grasps(a, b) -> None:
+    """Every column and data column of ``a`` equals ``b``'s: values, dtype and shape."""
+    from graspdata.schema import _FIELDS
+
+    for f in _FIELDS:
+        x, y = getattr(a, f), getattr(b, f)
+        assert x.dtype == y.dtype and x.shape == y.shape, f
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), f
+    assert list(a.data) == list(b.data)
+    for k in a.data:
+        assert a.data[k].dtype == b.data[k].dtype and np.array_equal(a.data[k], b.data[k]), k
+
+
+def test_grasps_pickle_packed_and_plain():
+    """A GraspSet comes back from pickle with every column as it was: float64 columns packed
+    into one array, other dtypes (float32 set up by hand) as the dataclass; an empty set;
+    data columns of any kind; the copy can be indexed and concatenated like the original."""
+    import pickle
+
+    from graspdata.schema import GraspSet
+
+    rng = np.random.default_rng(3)
+    c = rng.uniform(0, 100, size=(5, 4, 2))
+    data = {
+        "difficult": np.array([0, 1, 0, 0, 1], bool),
+        "line_ends": np.full((5, 4), " \n", object),
+    }
+    g = GraspSet.from_corners(
+        c, label=[1, 0, 1, 1, 0], name=list("abcde"), score=[0.5] * 5, data=data
+    )
+    odd = GraspSet(
+        **{f: getattr(g, f) for f in ("corners", "x", "y", "w", "h", "label", "name")},
+        theta=g.theta.astype(np.float32),
+        score=g.score,
+        sample=g.sample,
+        data=g.data,
+    )
+    for s in (g, GraspSet.empty(), odd, g[[2]]):
+        back = pickle.loads(pickle.dumps(s, protocol=pickle.HIGHEST_PROTOCOL))
+        _same_grasps(s, back)
+        _same_grasps(s[::2], back[::2])
+        _same_grasps(GraspSet.concat([s, s]), GraspSet.concat([back, back]))
+    back = pickle.loads(pickle.dumps(g))
+    back.x[0] = -1.0  # the packed columns are separate: one changed, no other moves
+    assert back.y[0] == g.y[0] and back.corners[0, 0, 0] == g.corners[0, 0, 0]
