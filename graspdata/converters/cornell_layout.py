@@ -91,6 +91,11 @@ def sample_files(
     return SampleFiles(layout, sid, image, depth, pos, neg)
 
 
+def _may_hold(opts: ReadOptions, folder: str, name: str) -> bool:
+    """False where the read's listing of ``folder`` rules the file ``name`` out (no stat)."""
+    return opts.listing is None or opts.listing.may_hold(folder, name)
+
+
 def _layout(
     path: Path, root: Path | None, opts: ReadOptions, skips: dict[str, Skip]
 ) -> tuple[str, str, Path | None, Path | None, Path | None]:
@@ -114,7 +119,9 @@ def _layout(
             stem,
             look(f"{stem}r", IMAGE_EXTS),
             look(f"{stem}d", DEPTH_EXTS, what="depth image"),
-            Path(neg) if os.path.isfile(neg) else None,
+            Path(neg)
+            if _may_hold(opts, str(d), f"{stem}cneg.txt") and os.path.isfile(neg)
+            else None,
         )
     if k == "ivalab":
         base = n[: -len("_annotations.txt")]
