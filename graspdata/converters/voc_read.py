@@ -14,6 +14,7 @@ with :func:`.xmlsafe.iterparse`.
 
 from __future__ import annotations
 
+import operator
 import re
 from pathlib import Path
 
@@ -105,6 +106,7 @@ def dialect_of(path: Path) -> str | None:
 
 _RO_KEYS = ("cx", "cy", "w", "h", "angle")
 _BB_KEYS = ("xmin", "ymin", "xmax", "ymax")
+_GETTERS = {k: operator.itemgetter(*k) for k in (_RO_KEYS, _BB_KEYS)}  # values in key order
 
 
 class _BadObject(Exception):
@@ -322,7 +324,7 @@ def _box_row(box: etree._Element, keys, tag: str, line: int | None) -> tuple[flo
     :func:`_slow_row`, which says what is wrong."""
     v = {c.tag: c.text for c in box}
     try:
-        return tuple(float(v[k]) for k in keys)
+        return tuple(map(float, _GETTERS[keys](v)))
     except (KeyError, TypeError, ValueError):
         return _slow_row(box, keys, tag, line)
 

@@ -76,7 +76,7 @@ def parse(path: Path) -> etree._Element:
     error (with its line; an undeclared entity is one), a DOCTYPE with an internal or external
     subset (DTD, entities: refused in any encoding, before parsing where the bytes show it) and
     an XInclude element. Nothing but ``path`` is ever opened."""
-    path = Path(path)
+    path = path if isinstance(path, Path) else Path(path)
     try:
         data = path.read_bytes()
     except OSError as e:
@@ -104,7 +104,7 @@ def iterparse(path: Path, root: str, children: tuple[str, ...]) -> Iterator[etre
     start (attributes, no children yet) and the children read so far removed from the tree
     after each chunk (an element the caller keeps stays whole), so memory holds about one
     chunk and one child of the root, not the file. Refuses what :func:`parse` refuses."""
-    path = Path(path)
+    path = path if isinstance(path, Path) else Path(path)
     try:
         with open(path, "rb") as f:
             chunk = f.read(CHUNK)
