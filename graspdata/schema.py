@@ -123,15 +123,21 @@ class GraspSet:
     def __reduce__(self):
         """Pickled as one float64 array of the corners and the float columns (one array to
         pickle instead of seven: samples cross process boundaries in parallel reads), when
-        they are float64 of the usual shapes; as a plain dataclass otherwise."""
+        they are float64 of the usual shapes; field by field otherwise."""
         n = len(self)
         floats = (self.corners, self.x, self.y, self.w, self.h, self.theta, self.score)
         if all(a.dtype == np.float64 for a in floats) and self.corners.shape == (n, 4, 2):
             if all(a.shape == (n,) for a in floats[1:]):
                 packed = np.concatenate([a.ravel() for a in floats])
-                attrs = (self.label, self.name, self.sample, self.data)
-                return (_unpack, (packed, *attrs))
-        return (_plain, tuple(getattr(self, f) for f in (*_FIELDS, "data")))
+                return (_unpack, (packed, n, self.label, self.name, self.sample, self.data))
+        return (_restore, (self._fields(),))
+
+    def __copy__(self) -> GraspSet:
+        """A new set holding the very same arrays (as a dataclass's shallow copy does)."""
+        return _restore(self._fields())
+
+    def _fields(self) -> dict:
+        return {f: getattr(self, f) for f in (*_FIELDS, "data")}
 
     # -- access -------------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -216,23 +222,21 @@ class GraspSet:
         return self[~self.label]
 
 
-def _unpack(packed: np.ndarray, label, name, sample, data) -> GraspSet:
-    """A GraspSet from :meth:`GraspSet.__reduce__`'s packed floats (views of one array; the
-    columns were checked when the set was made, so they are not checked again)."""
-    n = len(label)
+def _unpack(packed: np.ndarray, n: int, label, name, sample, data) -> GraspSet:
+    """A GraspSet from :meth:`GraspSet.__reduce__`'s packed floats (views of one array)."""
     cols = [packed[8 * n + i * n : 8 * n + (i + 1) * n] for i in range(6)]
-    g = object.__new__(GraspSet)
     fields = dict(zip(("x", "y", "w", "h", "theta", "score"), cols, strict=True))
     fields.update(corners=packed[: 8 * n].reshape(n, 4, 2), label=label, name=name)
-    fields.update(sample=sample, data=data)
+    return _restore({**fields, "sample": sample, "data": data})
+
+
+def _restore(fields: dict) -> GraspSet:
+    """A GraspSet holding ``fields`` as they are, not checked again (as unpickling a
+    dataclass restores its state): they were checked when the set was made."""
+    g = object.__new__(GraspSet)
     for k, v in fields.items():
         object.__setattr__(g, k, v)
     return g
-
-
-def _plain(*columns) -> GraspSet:
-    """A GraspSet from its fields in order (data last), as the dataclass builds it."""
-    return GraspSet(*columns)
 
 
 _GEOMETRY: Sequence[str] = ("corners", "x", "y", "w", "h", "theta")
