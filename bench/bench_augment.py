@@ -26,6 +26,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from machine import yardstick
 
 REPO = Path(__file__).resolve().parents[1]
 CORPUS = REPO.parent / "shared" / "corpus" / "jacquard"
@@ -317,6 +318,7 @@ def main() -> None:
         f"# bench_augment — {os.cpu_count()}-core machine, shared with other jobs; "
         f"opencv {cv2.__version__}; load {os.getloadavg()[0]:.1f}"
     )
+    print(yardstick())
     if args.only in (None, "memory"):
         print(f"default pipeline, decoded {W}x{H} RGB, {GRASPS} grasps/sample, {n} samples:")
         for threads in (None, 1):

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import yardstick
 
 OBJECT = """\t<object>
 \t\t<type>robndbox</type>
@@ -213,6 +214,7 @@ def main() -> None:
         src.mkdir()
         grasps = make_labelimg2(src, args.files, rng)
         print(f"{args.files} samples, {grasps} grasps; load: {os.getloadavg()[0]:.2f} (1 min)")
+        print(yardstick())
         only = {tuple(x.split(":")) for x in args.only.split(",")} if args.only else None
         references(src, tmp, args.repeat)
         if args.jobs > 1:
