@@ -95,7 +95,7 @@ def output_key(relative: str | os.PathLike) -> str:
     """The relative path ``relative`` names once written (``\\`` as ``/``, ``a//b`` and
     ``./a`` collapsed); DataError for an absolute path or any ``..`` that would leave the
     output folder. Two names with one key are one file."""
-    if isinstance(relative, str) and _PLAIN.fullmatch(relative):
+    if isinstance(relative, str) and is_plain(relative):
         return relative
     rel = PurePosixPath(str(relative).replace("\\", "/"))
     if rel.is_absolute() or any(part == ".." for part in rel.parts) or str(rel) in ("", "."):
@@ -107,7 +107,7 @@ def output_key(relative: str | os.PathLike) -> str:
 
 def safe_join(root: Path, relative: str | os.PathLike) -> Path:
     """``root / relative``, refusing absolute paths and any ``..`` that would leave ``root``."""
-    if isinstance(relative, str) and _PLAIN.fullmatch(relative):
+    if isinstance(relative, str) and is_plain(relative):
         return Path(root, relative)
     return Path(root, *PurePosixPath(output_key(relative)).parts)
 

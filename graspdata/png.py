@@ -21,7 +21,8 @@ except ImportError:  # no wheel for this platform
     isal_zlib = None  # type: ignore[assignment]
 
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
-#: ISA-L's compression levels (0–3); more is barely smaller and no slower (measured).
+#: The ISA-L levels used (ISA-L has 0–3; PNG level 0 means stored, so it stays OpenCV's): the
+#: three measured within 1 % of each other in size and time.
 LEVELS = (1, 2, 3)
 _COLOUR_TYPE = {1: 0, 3: 2, 4: 6}  # channels → PNG colour type (grey, RGB, RGBA)
 _AVERAGE = 3  # PNG filter type 3: each byte minus the mean of its left and upper neighbours

@@ -35,7 +35,7 @@ from .cornell_images import place_depth, place_image
 from .cornell_layout import CORNELL_ID, CORNELL_SIZE, find, sample_files
 from .cornell_text import PAIR, Rectangles, format_many, read_corners
 from .imageinfo import read_header
-from .images import LEFT_OUT
+from .images import IMAGE_MODES, LEFT_OUT
 
 NAME = "cornell"
 # What the files hold (see .protocol.Format).
@@ -142,7 +142,7 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         raise UsageError(f"cornell_style must be 'plain' or 'original', not {opts.cornell_style!r}")
     if opts.naming not in ("keep", "cornell"):
         raise UsageError(f"naming must be 'keep' or 'cornell', not {opts.naming!r}")
-    if opts.images not in ("copy", "link", "none", "hardlink"):
+    if opts.images not in IMAGE_MODES:
         raise UsageError(f"images must be 'copy', 'link' or 'none', not {opts.images!r}")
     out = Path(out)
     cornell = opts.naming == "cornell"

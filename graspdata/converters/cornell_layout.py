@@ -17,7 +17,7 @@ from pathlib import Path
 from ..errors import Skip
 from ..imageio import DEPTH_EXTS, IMAGE_EXTS
 from .base import ReadOptions, walk_files
-from .images import locate
+from .images import locate, may_hold
 
 _POS = re.compile(r"(.+)cpos\.txt")
 _NEG = re.compile(r"(.+)cneg\.txt")
@@ -91,11 +91,6 @@ def sample_files(
     return SampleFiles(layout, sid, image, depth, pos, neg)
 
 
-def _may_hold(opts: ReadOptions, folder: str, name: str) -> bool:
-    """False where the read's listing of ``folder`` rules the file ``name`` out (no stat)."""
-    return opts.listing is None or opts.listing.may_hold(folder, name)
-
-
 def _layout(
     path: Path, root: Path | None, opts: ReadOptions, skips: dict[str, Skip]
 ) -> tuple[str, str, Path | None, Path | None, Path | None]:
@@ -120,7 +115,7 @@ def _layout(
             look(f"{stem}r", IMAGE_EXTS),
             look(f"{stem}d", DEPTH_EXTS, what="depth image"),
             Path(neg)
-            if _may_hold(opts, str(d), f"{stem}cneg.txt") and os.path.isfile(neg)
+            if may_hold(opts, str(d), f"{stem}cneg.txt") and os.path.isfile(neg)
             else None,
         )
     if k == "ivalab":

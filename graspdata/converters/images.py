@@ -31,6 +31,8 @@ if TYPE_CHECKING:
 _TRY_EXTS = IMAGE_EXTS + tuple(e.upper() for e in IMAGE_EXTS)
 IMAGE_FOLDERS = ("JPEGImages", "Images", "images")
 OUTSIDE = "outside the dataset folder"  # in every such Skip's reason (the CLI adds its hint)
+#: How writers place image files (see :func:`place_file`).
+IMAGE_MODES = ("copy", "link", "hardlink", "none")
 LEFT_OUT = "image_left_out"  # Sample.meta key: the image was found outside, a reading Skip
 
 
@@ -153,6 +155,12 @@ class Listing:
         return there is None or key is None or key in there
 
 
+def may_hold(opts: ReadOptions, folder: str, name: str) -> bool:
+    """False where the read's listing (``opts.listing``) rules the file ``name`` in ``folder``
+    out, with no stat; True where there is no listing or it cannot tell."""
+    return opts.listing is None or opts.listing.may_hold(folder, name)
+
+
 def _keys(names: Sequence[str]) -> list[str | None]:
     """:func:`_key` of each of ``names``: at once for plain ASCII names (the usual case)."""
     joined = "\x00".join(names)
@@ -239,11 +247,10 @@ def voc_image(
     names = dict.fromkeys(image_names(filename) if filename else ())
     names.update(dict.fromkeys(image_names(annotation.stem)))
     text = path_text.strip() if path_text else ""
-    listing = opts.listing
     given = (  # only made when the search fails
         annotation.parent / t
         for t in (text,)
-        if t and (listing is None or listing.may_hold(os.path.dirname(annotation) or ".", t))
+        if t and may_hold(opts, os.path.dirname(annotation) or ".", t)
     )
     cands: Iterable[str | Path] = chain(search(annotation, root, opts, list(names)), given)
     return pick(cands, annotation, root, opts)
@@ -301,7 +308,7 @@ def place_file(src: Path, dst: Path, mode: str) -> bool:
     if not src.is_file():
         raise DataError("image file not found", src)
     dst.parent.mkdir(parents=True, exist_ok=True)
-    if mode not in ("link", "copy", "hardlink"):
+    if mode not in IMAGE_MODES:
         raise ValueError(f"unknown image mode {mode!r}")
     try:
         if mode == "link":

@@ -22,7 +22,7 @@ from ..outputs import safe_join, write_new
 from ..schema import GraspSet
 from .base import WriteOptions, WriteReport, source_of
 from .imageinfo import read_header
-from .images import IMAGE_EXTS, place_file
+from .images import IMAGE_EXTS, IMAGE_MODES, place_file
 from .numbers import plain_decimal_strings
 from .voc_read import DIALECTS, TWO_PI, tool_corners
 
@@ -104,7 +104,7 @@ def _check_write_opts(opts: WriteOptions, dialect: str) -> None:
         raise UsageError(f"angle unit must be rad or deg, not {opts.angle_unit!r}")
     if opts.opening_edge not in ("w", "h"):
         raise UsageError(f"opening edge must be w or h, not {opts.opening_edge!r}")
-    if opts.images not in ("copy", "link", "none", "hardlink"):
+    if opts.images not in IMAGE_MODES:
         raise UsageError(f"images must be copy, link or none, not {opts.images!r}")
 
 

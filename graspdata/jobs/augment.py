@@ -100,10 +100,6 @@ def _worker_task(args) -> SampleResult:
 PRELOAD = [__name__, "graspdata.augment._albumentations"]
 
 
-def _mp_context():
-    return workers.forkserver_context(PRELOAD)
-
-
 def start_workers_early(jobs: int) -> None:
     """Start the fork server now (it imports albumentations, ~0.5 s) so that its start-up
     overlaps with the caller's; a no-op for one job."""
@@ -188,7 +184,10 @@ def augment_dataset(
             progress(0, len(tasks))
         if jobs > 1 and len(tasks) > 1:
             with workers.pool(
-                min(jobs, len(tasks)), _init_worker, (pipeline,), mp_context=_mp_context()
+                min(jobs, len(tasks)),
+                _init_worker,
+                (pipeline,),
+                mp_context=workers.forkserver_context(PRELOAD),
             ) as ex:
                 # small chunks: a worker left with the last big one idles the others
                 chunk = max(1, min(8, len(tasks) // (32 * jobs)))
