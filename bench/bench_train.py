@@ -9,18 +9,17 @@
    train, scene 2 validates), letterboxed 1024 → --jacquard-size, with augmentation.
 
 3. ``--real cornell``: a real Cornell release folder (--cornell, default
-   ../shared/corpus/cornell-release/01: 50 images), image-wise 5-fold cross-validation with
-   the same CPU-time budget for every fold (--fold-seconds, the process's CPU time, so a
-   shared machine's load does not change the compute), augmentation on. Prints each fold's
-   final held-out accuracy (the last evaluation, not the best one: choosing the best epoch on
-   the held-out images would flatter it) and the mean for: RGB from scratch; RGB warm-started
-   (--init) from a synthetic pretraining run (--pretrain-seconds on --pretrain-scenes
-   ``graspdata synth`` scenes); RGB-D, and RGB on the same images, where only some samples
-   have depth (the release folder 01 has pcdNNNNd.tiff for 10 of its 50 images).
+   ../shared/corpus/cornell-release/01: 50 images), image-wise k-fold (--folds, --fold-list),
+   each recipe (--recipes: cornell, old, cornell-free) with the same budget of the process's
+   CPU time per fold (--fold-seconds; a shared machine's load does not change the compute),
+   validating every --eval-steps steps. Prints every evaluation and per fold the mean of the
+   last four (not the best one: choosing the best on the held-out images would flatter it),
+   top-1 IoU, angle error and the angle / offset losses against their constant-prediction
+   values.
 
     python bench/bench_train.py [--minutes 20] [--encodings sincos,theta] [--skip-jacquard]
     python bench/bench_train.py --quick      # a 2-minute check that everything runs
-    python bench/bench_train.py --real cornell [--cornell DIR] [--fold-seconds 600]
+    python bench/bench_train.py --real cornell [--cornell DIR] [--fold-seconds 720] [--threads 1]
 """
 
 from __future__ import annotations
@@ -164,83 +163,91 @@ def jacquard(args, work: Path) -> None:
     )
 
 
+RECIPES = {
+    # the settings this benchmark trained real Cornell with before the cornell preset
+    "old": dict(name="synthetic", input_size=320, batch_size=8, augment=True, schedule="constant"),
+    "cornell": dict(name="cornell"),
+    # the cornell preset with the paper's free rotation from the start (no curriculum), and
+    # with quarter turns throughout
+    "cornell-free": dict(name="cornell", curriculum=0.0),
+    "cornell-quarter": dict(name="cornell", curriculum=1.0),
+}
+
+
+def recipe(args, key: str, **kw):
+    """The named recipe with the benchmark's budget: CPU time, validation every
+    --eval-steps steps, no pictures."""
+    r = dict(RECIPES[key])
+    name = r.pop("name")
+    r.update(kw)
+    return preset(
+        name,
+        epochs=100000,
+        time_limit_min=args.fold_seconds / 60,
+        time_clock="cpu",
+        val_every=10**9,  # only the step-based validations (and the last)
+        val_every_steps=args.eval_steps,
+        log_every=0,
+        threads=args.threads,
+        pictures=0,
+        **r,
+    )
+
+
+def last_rows(rows: list[dict], n: int = 4) -> list[dict]:
+    return [r for r in rows if r.get("val_acc") is not None][-n:]
+
+
 def real_cornell(args, work: Path) -> None:
+    """Image-wise folds of a real Cornell folder, each recipe with the same CPU budget; per
+    fold the mean of the last four evaluations (one evaluation of 10 images swings by ±15
+    points), the top-1 IoU and angle error, and the angle and offset losses of the last
+    evaluations against their constant-prediction values (2/π and 0.25)."""
     from graspdata.train.splits import kfold
 
     ds = converters.read(args.cornell)
     samples = ds.samples
-    with_depth = [s for s in samples if s.depth is not None]
+    folds = [int(f) for f in args.fold_list.split(",")] if args.fold_list else range(args.folds)
     print(
-        f"\ncornell: {args.cornell}: {len(samples)} images ({len(with_depth)} with depth), "
-        f"{ds.n_grasps} grasps; {args.folds}-fold image-wise, {args.fold_seconds:.0f} CPU-s "
-        f"per fold, {args.real_size} px, ResNet18 / eca-cbam / gsconv / sincos, batch 8, "
-        "augmentation on",
+        f"\ncornell: {args.cornell}: {len(samples)} images, {ds.n_grasps} grasps; "
+        f"{args.folds}-fold image-wise (folds {', '.join(map(str, folds))}), "
+        f"{args.fold_seconds:.0f} CPU-s per fold, evaluation every {args.eval_steps} steps",
         flush=True,
     )
-
-    def cfg(**kw):
-        return preset(
-            "synthetic",
-            input_size=args.real_size,
-            batch_size=8,
-            epochs=100000,
-            augment=True,
-            time_limit_min=args.fold_seconds / 60,
-            time_clock="cpu",
-            log_every=0,
-            threads=args.threads,
-            **kw,
-        )
-
-    init = None
-    if not args.skip_warm:
-        t = time.perf_counter()
-        syn = synth_dataset(work / "pretrain", args.pretrain_scenes, seed=0, size=(640, 480))
-        pre = preset(
-            "synthetic",
-            input_size=args.real_size,
-            batch_size=8,
-            epochs=100000,
-            time_limit_min=args.pretrain_seconds / 60,
-            time_clock="cpu",
-            log_every=0,
-            threads=args.threads,
-        )
-        s = train(syn.samples, [], pre, work / "pretrain_run", log=lambda m: None)
-        init = str(work / "pretrain_run" / "last.pt")
+    for key in args.recipes.split(","):
+        cfg = recipe(args, key)
+        m = cfg.model
         print(
-            f"synthetic pretraining: {len(syn)} scenes, {s['steps']} steps, "
-            f"{time.perf_counter() - t:.0f} s wall",
+            f"\n== {key}: {m.backbone} / {m.angle_encoding} at {cfg.input_size} px, batch "
+            f"{cfg.batch_size}, lr {cfg.lr} {cfg.schedule} (warm-up {cfg.warmup_steps}), "
+            f"augment {'on' if cfg.augment else 'off'}, curriculum {cfg.curriculum}, "
+            f"BatchNorm re-estimated on {cfg.bn_batches} batches",
             flush=True,
         )
-
-    runs = [("RGB from scratch", samples, {})]
-    if init is not None:
-        runs.append(("RGB warm-started from synthetic", samples, {"init": init}))
-    if len(with_depth) >= args.folds:
-        runs.append((f"RGB on the {len(with_depth)} images with depth", with_depth, {}))
-        runs.append(
-            (f"RGB-D on the {len(with_depth)} images with depth", with_depth, {"channels": "rgbd"})
-        )
-    else:
-        print(f"RGB-D: only {len(with_depth)} images have depth, fewer than {args.folds} folds")
-    for name, ss, kw in runs:
-        accs, steps = [], []
-        for fold in range(args.folds):
-            tr, va = kfold(ss, "image", args.folds, fold, 0)
-            out = work / f"{name.replace(' ', '_')}_{fold}"
-            rows = []
+        means = []
+        for fold in folds:
+            tr, va = kfold(samples, "image", args.folds, fold, 0)
+            rows, show = curve_printer(time.perf_counter())
             s = train(
-                [ss[i] for i in tr], [ss[i] for i in va], cfg(**kw), out,
-                on_eval=rows.append, log=lambda m: None,
+                [samples[i] for i in tr], [samples[i] for i in va], cfg,
+                work / f"{key}_{fold}", on_eval=show, log=lambda m: None,
             )  # fmt: skip
-            final = [r for r in rows if r.get("val_acc") is not None][-1]
-            accs.append(final["val_acc"])
-            steps.append(s["steps"])
+            tail = last_rows(rows)
+
+            def mean(k, tail=tail):
+                return sum(r[k] for r in tail) / len(tail)
+
+            means.append(mean("val_acc"))
+            accs = ", ".join(f"{100 * r['val_acc']:.0f}" for r in tail)
+            print(
+                f"{key} fold {fold}: last {len(tail)} evaluations {accs} % "
+                f"(mean {100 * means[-1]:.1f} %), top-1 IoU {mean('val_iou'):.2f}, angle error "
+                f"{mean('val_angle_err'):.1f}°, angle L1 {mean('angle'):.3f} (constant: 0.637), "
+                f"offset L1 {mean('off'):.3f} (constant: 0.25); {s['steps']} steps",
+                flush=True,
+            )
         print(
-            f"{name:40s} mean held-out accuracy {100 * sum(accs) / len(accs):5.1f} % "
-            f"(folds: {', '.join(f'{100 * a:.0f}' for a in accs)} %; "
-            f"{sum(steps) / len(steps):.0f} steps per fold)",
+            f"{key}: mean of the folds' last-four means {100 * sum(means) / len(means):.1f} %",
             flush=True,
         )
 
@@ -267,11 +274,11 @@ def main() -> None:
     ap.add_argument("--real", choices=["cornell"], help="only the real-data cross-validation")
     ap.add_argument("--cornell", type=Path, default=CORNELL)
     ap.add_argument("--folds", type=int, default=5)
-    ap.add_argument("--fold-seconds", type=float, default=600.0, help="CPU seconds per fold")
-    ap.add_argument("--real-size", type=int, default=320)
-    ap.add_argument("--pretrain-scenes", type=int, default=400)
-    ap.add_argument("--pretrain-seconds", type=float, default=1200.0)
-    ap.add_argument("--skip-warm", action="store_true", help="no synthetic pretraining row")
+    ap.add_argument("--fold-seconds", type=float, default=720.0, help="CPU seconds per fold")
+    ap.add_argument(
+        "--recipes", default="cornell,old", help=f"comma-separated: {', '.join(RECIPES)}"
+    )
+    ap.add_argument("--fold-list", help="comma-separated folds to run (default: all)")
     a = ap.parse_args()
     if a.quick:
         a.minutes, a.train, a.val, a.eval_steps = 1.0, 64, 16, 4

@@ -159,7 +159,8 @@ def test_resume_continues_and_refuses_other_architecture(sample_data, tmp_path):
     code, out = run_cli(*base, "--epochs", "2", "--resume")
     assert code == 0, out
     hist = json.loads((run / "log.json").read_text())["history"]
-    assert [r["epoch"] for r in hist] == [1, 2] and hist[1]["step"] == 6  # 3 steps an epoch
+    # 9 training images, batch 4: 2 steps an epoch (the last batch of 1 is dropped)
+    assert [r["epoch"] for r in hist] == [1, 2] and hist[1]["step"] == 4
     code, out = run_cli(*base, "--epochs", "3", "--resume", "--decoder", "conv")
     assert code == 2 and "was trained as" in out and "'decoder': 'gsconv'" in out
     code, out = run_cli(*base, "--epochs", "3")

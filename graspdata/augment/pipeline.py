@@ -46,7 +46,10 @@ class DefaultPipeline:
        translation in ±``translate`` of each side and a uniform scale in ``scale``.
     3. With probability ``blur_p``: ``GaussianBlur`` (σ in ``blur_sigma``) or ``Sharpen``
        (α in ``sharpen_alpha``), one of the two with equal odds.
-    Optional: horizontal flip with probability ``flip`` (0 by default; not in the paper).
+    Optional: horizontal flip with probability ``flip`` (0 by default; not in the paper), and
+    ``quarter_turns``: a rotation by 0, 90, 180 or 270° (equal odds) before the affine step,
+    exact on the pixel grid (with ``flip`` 0.5 and ``rotate`` 0: the 8 symmetries of the
+    square with equal odds). A quarter turn swaps a non-square crop's sides.
     Borders are always constant (0 in the image and the depth); never reflected.
     """
 
@@ -58,6 +61,7 @@ class DefaultPipeline:
     blur_sigma: tuple[float, float] = (0.5, 1.5)
     sharpen_alpha: tuple[float, float] = (0.2, 0.5)
     flip: float = 0.0
+    quarter_turns: bool = False
     size_dependent: bool = True
 
     def __post_init__(self) -> None:
@@ -96,6 +100,8 @@ class DefaultPipeline:
         out: list = [A.CenterCrop(height=ch, width=cw, pad_if_needed=True, p=1.0, **const)]
         if self.flip > 0:
             out.append(A.HorizontalFlip(p=self.flip))
+        if self.quarter_turns:
+            out.append(A.RandomRotate90(p=1.0))
         if self.rotate or self.translate or self.scale != (1.0, 1.0):
             out.append(
                 A.Affine(

@@ -32,8 +32,9 @@ _FORMATS = click.Choice(list(converters.FORMATS))
     type=click.Choice(choices.PRESETS),
     default="paper",
     show_default=True,
-    help="paper: the published protocol; smoke: tiny and CPU-quick; synthetic: the "
-    "benchmark's. Every option below overrides it.",
+    help="paper: the published protocol; cornell: real Cornell-like data on a small budget "
+    "(ResNet18, 320 px, warm-up, cosine over the budget, quarter turns first); smoke: tiny "
+    "and CPU-quick; synthetic: the benchmark's. Every option below overrides it.",
 )
 @click.option("--backbone", type=click.Choice(choices.BACKBONES), help="Feature extractor.")
 @click.option(
@@ -82,7 +83,25 @@ _FORMATS = click.Choice(list(converters.FORMATS))
 @click.option(
     "--schedule",
     type=click.Choice(["constant", "cosine"]),
-    help="Learning-rate schedule over the epochs.",
+    help="Learning-rate schedule: constant, or cosine to 1 % of --lr over the run's budget "
+    "(the epochs' steps, or --time-limit when that ends the run sooner).",
+)
+@click.option(
+    "--warmup-steps",
+    type=click.IntRange(0),
+    help="Linear learning-rate warm-up over the first N steps (0).",
+)
+@click.option(
+    "--curriculum",
+    type=click.FloatRange(0, 1),
+    help="Fraction of the budget trained with quarter turns and flips in place of the default "
+    "pipeline's free rotation (0: never; 1: throughout).",
+)
+@click.option(
+    "--bn-batches",
+    type=click.IntRange(0),
+    help="Training batches over which BatchNorm statistics are re-estimated before each "
+    "validation and checkpoint (16; 0: off, the running averages as trained).",
 )
 @click.option("--mu-off", type=click.FloatRange(min=0), help="Weight of the offset L1 (1).")
 @click.option("--mu-size", type=click.FloatRange(min=0), help="Weight of the size L1 (0.1).")
@@ -156,6 +175,12 @@ _FORMATS = click.Choice(list(converters.FORMATS))
     "time_limit_min",
     type=click.FloatRange(min=0, min_open=True),
     help="Stop after this many minutes (evaluates and saves first).",
+)
+@click.option(
+    "--time-clock",
+    type=click.Choice(["wall", "cpu"]),
+    help="What --time-limit counts: wall time (default) or this process's CPU time (for "
+    "budgets that a shared machine's load does not change).",
 )
 @click.option("--amp/--no-amp", default=None, help="Mixed precision on CUDA (default on).")
 @click.option(

@@ -246,12 +246,21 @@ class GraspTorchDataset(torch.utils.data.Dataset):
 class GraspAugment:
     """:class:`graspdata.augment.GraspAugmenter` as an :data:`Augment` (picklable, for
     DataLoader workers). ``pipeline``: None for the paper's default, or an albumentations JSON
-    file (checked by graspdata.augment)."""
+    file (checked by graspdata.augment). ``quarter_turns``: the default pipeline with its free
+    rotation replaced by quarter turns and flips (the 8 symmetries of the square), which keep
+    every grasp's angle among 4 exact pairs of the original's: the angle head learns from
+    them within a few hundred steps, where under free rotation it does not (docs/train.md)."""
 
-    def __init__(self, pipeline: str | None = None):
-        from ..augment import GraspAugmenter, load_pipeline
+    def __init__(self, pipeline: str | None = None, quarter_turns: bool = False):
+        from ..augment import DefaultPipeline, GraspAugmenter, load_pipeline
 
-        self.augmenter = GraspAugmenter(None if pipeline is None else load_pipeline(Path(pipeline)))
+        if quarter_turns:
+            if pipeline is not None:
+                raise ValueError("quarter turns replace the default pipeline's rotation only")
+            chosen = DefaultPipeline(rotate=0.0, flip=0.5, quarter_turns=True)
+        else:
+            chosen = None if pipeline is None else load_pipeline(Path(pipeline))
+        self.augmenter = GraspAugmenter(chosen)
 
     def __call__(
         self, img: np.ndarray, g: GraspSet, seed: int, depth: np.ndarray | None = None

@@ -33,9 +33,10 @@ from . import dist
 from .backbones import load_backbone_weights
 from .checkpoint import init_from_checkpoint, resume_run, save_run
 from .data import GraspAugment, GraspTorchDataset
-from .evaluate import evaluate
+from .evaluate import evaluate, letterboxed_batches
 from .loss import total_loss
 from .model import STRIDE, GRCenterNet
+from .precise_bn import recompute_bn_stats
 from .presets import TrainConfig
 from .runlog import row_line, write_logs
 from .targets import TargetConfig
@@ -88,10 +89,17 @@ class RunState:
         )
 
 
-def _lr_at(cfg: TrainConfig, epoch: int) -> float:
+def lr_at(cfg: TrainConfig, step: int, progress: float) -> float:
+    """The learning rate of optimizer step ``step`` (0-based): a linear warm-up over
+    ``cfg.warmup_steps``, then constant or cosine to 1 % of ``cfg.lr`` as ``progress`` (the
+    fraction of the run's budget spent, see :meth:`_Run.progress_of`) goes from 0 to 1."""
+    lr = cfg.lr
     if cfg.schedule == "cosine":
-        return cfg.lr * (0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * epoch / cfg.epochs)))
-    return cfg.lr
+        p = min(max(progress, 0.0), 1.0)
+        lr *= 0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * p))
+    if step < cfg.warmup_steps:
+        lr *= (step + 1) / cfg.warmup_steps
+    return lr
 
 
 def weights_digest(model: torch.nn.Module) -> str:
@@ -201,10 +209,14 @@ def _start(
     sampler: torch.utils.data.DistributedSampler = torch.utils.data.DistributedSampler(
         train_ds, num_replicas=info.world, rank=info.rank, shuffle=True, seed=cfg.seed
     )
+    per_rank = cfg.batch_size // info.world
     loader = torch.utils.data.DataLoader(
         train_ds,
-        batch_size=cfg.batch_size // info.world,
+        batch_size=per_rank,
         sampler=sampler,
+        # a last batch of 2 of 8 images would train BatchNorm on 2 images' statistics; the
+        # dropped images differ every epoch (the sampler shuffles)
+        drop_last=len(sampler) > per_rank,
         num_workers=cfg.workers,
         collate_fn=_collate,
         pin_memory=cuda,
@@ -275,7 +287,7 @@ def _datasets(
     """The training set (augmented when ``cfg.augment``) and the validation set or None;
     decoded up front when ``cfg.cache``."""
     tcfg = TargetConfig(STRIDE, cfg.max_objects, angle_encoding=cfg.model.angle_encoding)
-    aug = GraspAugment(cfg.augment_pipeline) if cfg.augment else None
+    aug = GraspAugment(cfg.augment_pipeline) if cfg.augment else None  # see _Run.set_augment
     ch = cfg.model.channels
     train_ds = GraspTorchDataset(train_samples, cfg.input_size, tcfg, aug, cfg.seed, channels=ch)
     val_ds = (
@@ -319,6 +331,8 @@ class _Run:
     t0: float = 0.0  # perf_counter at the run's start (earlier when resumed)
     cpu0: float = 0.0  # this process's CPU seconds at start, for time_clock 'cpu'
     stop: bool = False  # the time limit is reached
+    spent: float = 0.0  # fraction of the time limit spent (0 without one), as of the last step
+    quarter_turns: bool = False  # the curriculum's first stage is on (see set_augment)
 
     @property
     def cuda(self) -> bool:
@@ -336,22 +350,41 @@ class _Run:
             if self.views is not None:
                 self.views.close()
 
+    def progress_of(self) -> float:
+        """The fraction of the run's budget spent: steps against the epochs' steps, or the
+        time limit's share when that is larger (the schedule and the curriculum follow it)."""
+        total = self.cfg.epochs * len(self.loader)
+        return max(self.state.step / total, self.spent)
+
+    def set_augment(self) -> None:
+        """The curriculum: quarter turns and flips until ``cfg.curriculum`` of the budget, the
+        default pipeline after it (set per epoch: DataLoader workers copy the dataset then)."""
+        if not self.cfg.augment or not self.cfg.curriculum:
+            return
+        early = self.progress_of() < self.cfg.curriculum
+        if early != self.quarter_turns:
+            self.train_ds.augment = GraspAugment(quarter_turns=early)
+            self.quarter_turns = early
+
     def epoch(self) -> bool:
         """Train one epoch, evaluating and saving mid-epoch when asked and at its end; False
         when the time limit stopped it before its end."""
         cfg, state = self.cfg, self.state
         epoch = state.epoch
-        lr = _lr_at(cfg, epoch)
-        for g in self.opt.param_groups:
-            g["lr"] = lr
         self.sampler.set_epoch(epoch)
         self.train_ds.set_epoch(epoch)
+        self.set_augment()
         self.net.train()
         parts: dict[str, Any] = dict.fromkeys(LOSS_KEYS, 0.0)
         n_parts = 0
         t_ep = time.perf_counter()
         steps = len(self.loader)
+        mid = False
+        lr = lr_at(cfg, state.step, self.progress_of())
         for i, batch in enumerate(self.loader):
+            lr = lr_at(cfg, state.step, self.progress_of())
+            for g in self.opt.param_groups:
+                g["lr"] = lr
             loss, p = self.step(batch, f"epoch {epoch + 1} step {i + 1}")
             parts["total"] += loss
             for k, v in p.items():
@@ -372,18 +405,50 @@ class _Run:
             mid = bool(every and state.step % every == 0)
             if (mid or self.stop) and not last:
                 frac = round(epoch + (i + 1) / steps, 3)
-                self.save(self.record(self.row(frac, parts, n_parts, lr, True)))
+                self.checkpoint(frac, parts, n_parts, lr, validate=True)
                 self.net.train()
             if self.stop and not last:
                 return False
         state.epoch += 1
-        do_val = state.epoch % cfg.val_every == 0 or state.epoch == cfg.epochs or self.stop
         final = state.epoch == cfg.epochs or self.stop
-        self.save(
-            self.record(self.row(state.epoch, parts, n_parts, lr, do_val)),
-            checkpoints=do_val or self.val_ds is None or final,
+        # a step-based validation that falls on the epoch's last step is this row's
+        do_val = state.epoch % cfg.val_every == 0 or final or mid
+        self.checkpoint(
+            state.epoch, parts, n_parts, lr, do_val, do_val or self.val_ds is None or final
         )
         return True
+
+    def checkpoint(
+        self,
+        epoch: float,
+        parts: dict,
+        n_parts: int,
+        lr: float,
+        validate: bool,
+        checkpoints: bool = True,
+    ) -> None:
+        """A log row, validated when ``validate``, and the checkpoints when ``checkpoints``:
+        the BatchNorm statistics are re-estimated first for both (:mod:`.precise_bn`), so
+        that the accuracy logged is the saved weights' own."""
+        if (validate and self.val_ds is not None) or checkpoints:
+            self.settle_bn()
+        self.save(self.record(self.row(epoch, parts, n_parts, lr, validate)), checkpoints)
+
+    def settle_bn(self) -> None:
+        """Re-estimate BatchNorm statistics on up to ``cfg.bn_batches`` batches of this rank's
+        training images, letterboxed as validation and predict see them (not augmented). Every
+        rank takes as many equal batches (so the ranks' statistics, averaged in :meth:`row`,
+        weigh alike and every rank keeps the same buffers)."""
+        share = len(self.train_ds) // self.info.world
+        per_batch = min(self.cfg.batch_size // self.info.world, share)
+        n = min(self.cfg.bn_batches, share // per_batch) if per_batch else 0
+        if not n:
+            return
+        g = torch.Generator().manual_seed(self.cfg.seed + self.state.step)
+        order = torch.randperm(len(self.train_ds), generator=g).tolist()
+        mine = order[self.info.rank :: self.info.world][: n * per_batch]
+        batches = (x for _, x, _ in letterboxed_batches(self.train_ds, mine, per_batch))
+        recompute_bn_stats(self.model, batches, self.info.device, self.cfg.channels_last)
 
     def step(self, batch: dict, where: str) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """One optimizer step on ``batch``; the (detached) loss and its parts."""
@@ -407,14 +472,17 @@ class _Run:
         return loss.detach(), p
 
     def late(self, limit_min: float) -> bool:
-        """Whether any rank has spent ``limit_min`` minutes (a collective: every rank calls
-        it)."""
+        """Whether any rank has spent ``limit_min`` minutes of ``cfg.time_clock``; sets
+        :attr:`spent` to the ranks' mean fraction of it (a collective: every rank calls it, so
+        that every rank sets the same learning rate)."""
         if self.cfg.time_clock == "cpu":
             spent = time.process_time() - self.cpu0
         else:
             spent = time.perf_counter() - self.t0
-        late = spent > 60 * limit_min
-        return dist.all_sum([float(late)], self.info)[0] > 0
+        frac = spent / (60 * limit_min)
+        total, late = dist.all_sum([frac, float(frac > 1)], self.info)
+        self.spent = total / self.info.world
+        return late > 0
 
     def row(self, epoch: float, parts: dict, n_parts: int, lr: float, validate: bool) -> dict:
         """A log row: the mean loss parts over ranks and, when ``validate``, the accuracy."""

@@ -23,11 +23,18 @@ class TrainConfig:
     epochs: int = 200
     lr: float = 1e-3
     weight_decay: float = 0.0
-    schedule: str = "constant"  # or "cosine" (to 1 % of lr over the epochs)
+    schedule: str = "constant"  # or "cosine": to 1 % of lr over the run's budget (see loop)
+    warmup_steps: int = 0  # linear warm-up of the learning rate over the first steps
     loss: LossWeights = field(default_factory=LossWeights)
     max_objects: int = 256
     augment: bool = True
     augment_pipeline: str | None = None  # albumentations JSON (graspdata augment --pipeline)
+    # fraction of the budget trained with quarter turns and flips in place of the default
+    # pipeline's free rotation (0: never, 1: throughout); the default pipeline only
+    curriculum: float = 0.0
+    # training batches (letterboxed, not augmented) over which BatchNorm statistics are
+    # re-estimated before each validation and checkpoint (0: keep the running averages)
+    bn_batches: int = 16
     seed: int = 0
     workers: int = 0
     cache: bool = True  # decode + letterbox every image once, up front, kept in memory
@@ -63,6 +70,15 @@ class TrainConfig:
             raise UsageError(f"pictures must be 0 or more, got {self.pictures}")
         if self.schedule not in ("constant", "cosine"):
             raise UsageError(f"unknown schedule {self.schedule!r}; known: constant, cosine")
+        if self.warmup_steps < 0 or self.bn_batches < 0:
+            raise UsageError("warm-up steps and BatchNorm batches must be 0 or more")
+        if not 0 <= self.curriculum <= 1:
+            raise UsageError(f"curriculum: {self.curriculum} must be a fraction in [0, 1]")
+        if self.curriculum and self.augment_pipeline:
+            raise UsageError(
+                "curriculum replaces the default pipeline's rotation; it cannot change a "
+                "pipeline file's (give one or the other)"
+            )
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -78,6 +94,17 @@ class TrainConfig:
 
 PRESETS: dict[str, TrainConfig] = {
     "paper": TrainConfig(),
+    # Real Cornell-like data on a CPU budget (docs/train.md, "The cornell preset"): what
+    # bench/bench_train.py --real cornell measured best at 12 CPU-minutes.
+    "cornell": TrainConfig(
+        model=ModelConfig("resnet18", "eca-cbam", "gsconv", "sincos"),
+        input_size=256,
+        batch_size=8,
+        epochs=300,
+        schedule="cosine",
+        warmup_steps=50,
+        curriculum=0.6,
+    ),
     "smoke": TrainConfig(
         model=ModelConfig("resnet18", "eca-cbam", "gsconv", "sincos"),
         input_size=128,

@@ -23,6 +23,8 @@ LOG_FIELDS = [
     "angle",
     "val_acc",
     "val_acc_strict",
+    "val_iou",
+    "val_angle_err",
     "val_images",
     "val_s",
     "best_acc",
@@ -54,6 +56,11 @@ def row_line(row: dict, epochs: int) -> str:
     if "val_acc" in row:
         msg += (
             f" val acc {100 * row['val_acc']:.1f}% strict {100 * row['val_acc_strict']:.1f}%"
+            f" iou {_num(row['val_iou'], '.2f')} angle err {_num(row['val_angle_err'], '.1f')}°"
             f" best {100 * row['best_acc']:.1f}%"
         )
     return msg
+
+
+def _num(v: float | None, spec: str) -> str:
+    return "n/a" if v is None else format(v, spec)

@@ -87,12 +87,12 @@ def draw_predictions(
     """The first ``n`` images of ``ds`` with their ground truth (blue) and top prediction
     (red), written as ``out/val_images/step<step>/<id>.png``."""
     from ..viz import draw_sample
-    from .evaluate import _batches
+    from .evaluate import letterboxed_batches
     from .predict import predict_batches
 
     idx = list(range(min(n, len(ds))))
     was_training = model.training
-    preds = predict_batches(model, _batches(ds, idx, len(idx)), k=1, device=device)  # type: ignore[arg-type]
+    preds = predict_batches(model, letterboxed_batches(ds, idx, len(idx)), k=1, device=device)  # type: ignore[arg-type]
     model.train(was_training)
     folder = out / VAL_IMAGES / f"step{step:07d}"
     for i in idx:
