@@ -12,11 +12,13 @@ network's output by 150 there), and the jaw h is w / 2 unless given.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
-from . import angles
+from . import angles, npyfile
+from .converters.base import MAX_VALUE, finite_rows
 from .errors import DataError
 from .schema import GraspSet
 
@@ -43,8 +45,8 @@ def peaks(
     import cv2
 
     q = np.asarray(quality, dtype=np.float64)
-    if q.ndim != 2:
-        raise ValueError(f"the quality map must be 2-D, got shape {q.shape}")
+    if q.ndim != 2 or not q.size:
+        raise ValueError(f"the quality map must be 2-D and not empty, got shape {q.shape}")
     md = int(min_distance)
     if md < 0:
         raise ValueError("min_distance must be ≥ 0")
@@ -57,26 +59,53 @@ def peaks(
     if md:
         mask[:md] = mask[-md:] = False
         mask[:, :md] = mask[:, -md:] = False
-    rows, cols = np.nonzero(mask)
+    rows, cols = np.nonzero(mask)  # row-major order
+    if md > 1:
+        keep = _spaced(rows, cols, md, q.shape[1])
+        rows, cols = rows[keep], cols[keep]
     order = np.argsort(-q[rows, cols], kind="stable")
     cand = np.stack([rows[order], cols[order]], axis=1).astype(np.int64)
-    if md > 1:
-        cand = _spaced(cand, md, num_peaks)
     return cand if num_peaks is None else cand[:num_peaks]
 
 
-def _spaced(cand: np.ndarray, spacing: int, max_out: int | None) -> np.ndarray:
-    """Keep candidates in order, dropping any closer than ``spacing`` to one already kept."""
-    kept: list[int] = []
-    for i in range(len(cand)):
-        if kept:
-            d = np.abs(cand[kept] - cand[i]).max(axis=1)
-            if (d < spacing).any():
-                continue
-        kept.append(i)
-        if max_out is not None and len(kept) >= max_out:
-            break
-    return cand[kept]
+def _spaced(rows: np.ndarray, cols: np.ndarray, spacing: int, width: int) -> np.ndarray:
+    """Which candidates (in row-major order) the greedy thinning of :func:`peaks` keeps.
+
+    Two candidates closer than ``spacing`` lie in each other's window, so both are its maximum:
+    they are equal. Only equal candidates compete, and those rank in row-major order, so
+    thinning in row-major order keeps what thinning by value does. One pass per row: a
+    candidate is free when no peak kept in the ``spacing - 1`` rows above lies within
+    ``spacing - 1`` columns; the row's picks among the free ones are a chain (each the first
+    free one ``spacing`` columns on), found by pointer doubling. Work: O(rows × width ×
+    log width), whatever the plateaus and the number of peaks asked for."""
+    keep = np.zeros(len(rows), dtype=bool)
+    last = np.full(width, -spacing, dtype=np.int64)  # per column, the row of its last peak
+    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]]) if len(rows) else []
+    for a, b in zip(starts, [*starts[1:], len(rows)]):
+        r, c = int(rows[a]), cols[a:b]
+        near = np.r_[0, np.cumsum(last > r - spacing)]  # near[k]: recent peaks in columns < k
+        blocked = near[np.minimum(c + spacing, width)] - near[np.maximum(c - spacing + 1, 0)]
+        free = np.flatnonzero(blocked == 0)
+        if len(free):
+            picked = free[_chain(c[free], spacing)]
+            keep[a + picked] = True
+            last[c[picked]] = r
+    return keep
+
+
+def _chain(u: np.ndarray, spacing: int) -> np.ndarray:
+    """Indices of the greedy picks from sorted ``u``: ``u[0]``, then each time the first
+    value at least ``spacing`` past the last pick (pointer doubling: log₂ len(u) steps)."""
+    n = len(u)
+    jump = np.r_[np.searchsorted(u, u + spacing), n]  # n: no next pick
+    on = np.zeros(n + 1, dtype=bool)
+    on[0] = True
+    reach = 1  # on holds the picks 0 .. reach - 1 of the chain
+    while reach < n:
+        on[jump[np.flatnonzero(on)]] = True
+        jump = jump[jump]
+        reach *= 2
+    return np.flatnonzero(on[:n])
 
 
 def angle_from_cos_sin(cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
@@ -118,8 +147,10 @@ def from_maps(
             raise ValueError(f"the {name} map has shape {np.shape(m)}, the quality map {q.shape}")
     if not np.isfinite(q).all():
         raise ValueError("the quality map holds NaN or infinite values")
-    if not scale > 0:
-        raise ValueError("scale must be > 0")
+    if not (math.isfinite(scale) and scale > 0):
+        raise ValueError(f"scale must be a finite number > 0, got {scale}")
+    if not all(math.isfinite(v) for v in origin):
+        raise ValueError(f"origin must be finite numbers, got {tuple(origin)}")
     pk = peaks(q, min_distance, threshold, num_peaks)
     r, c = pk[:, 0], pk[:, 1]
 
@@ -134,7 +165,16 @@ def from_maps(
     a = at(angle, np.nan)
     phi = angles.get(convention).to_pivot(a)  # keeps the facing: corners as the family's
     x, y = origin[0] + c / scale, origin[1] + r / scale
-    return GraspSet.from_params(x, y, np.abs(w) / scale, np.abs(h) / scale, phi, score=q[r, c])
+    w, h = np.abs(w) / scale, np.abs(h) / scale
+    bad = ~finite_rows(x, y, w, h, phi)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"the peak at row {r[i]}, column {c[i]} gives a grasp with a NaN, infinite or huge "
+            f"value (x {x[i]}, y {y[i]}, w {w[i]}, h {h[i]}, angle {a[i]}; at most "
+            f"±{MAX_VALUE:.0e})"
+        )
+    return GraspSet.from_params(x, y, w, h, phi, score=q[r, c])
 
 
 def read_npz(path: Path, num_peaks: int | None = 1, **kw) -> GraspSet:
@@ -142,11 +182,7 @@ def read_npz(path: Path, num_peaks: int | None = 1, **kw) -> GraspSet:
     ``cos`` + ``sin`` required); a DataError naming the file for a bad one. ``kw``: the
     peak rule of :func:`from_maps`."""
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as e:
-        raise DataError(f"not a readable .npz file ({e})", path) from None
+    arrays = npyfile.load_npz(path)
     unknown = sorted(set(arrays) - set(NPZ_KEYS))
     if unknown:
         raise DataError(f"unknown key {unknown[0]!r} (known: {', '.join(NPZ_KEYS)})", path)
@@ -154,12 +190,18 @@ def read_npz(path: Path, num_peaks: int | None = 1, **kw) -> GraspSet:
         raise DataError("no 'quality' map", path)
     if "angle" not in arrays and not {"cos", "sin"} <= set(arrays):
         raise DataError("no 'angle' map (nor both 'cos' and 'sin')", path)
+    for k, a in arrays.items():
+        if a.dtype.kind not in "biuf" or a.dtype.fields is not None:
+            raise DataError(f"{k!r} has dtype {a.dtype}: expected real numbers", path)
     q = arrays["quality"]
     if q.ndim != 2:
         q = q.squeeze()
     origin = arrays.get("origin", np.zeros(2))
     if origin.shape != (2,):
         raise DataError(f"'origin' must hold 2 numbers (x, y), got shape {origin.shape}", path)
+    scale = arrays.get("scale", np.ones(()))
+    if scale.size != 1:
+        raise DataError(f"'scale' must be one number, got shape {scale.shape}", path)
     try:
         return from_maps(
             q,
@@ -170,7 +212,7 @@ def read_npz(path: Path, num_peaks: int | None = 1, **kw) -> GraspSet:
             jaw=_squeeze(arrays.get("jaw")),
             num_peaks=num_peaks,
             origin=(float(origin[0]), float(origin[1])),
-            scale=float(arrays.get("scale", 1.0)),
+            scale=float(scale.item()),
             **kw,
         )
     except ValueError as e:

@@ -8,8 +8,8 @@ open − centre, and ``height`` is the jaw size h. The rectangle graspnetAPI dra
 the schema's rectangle with p0→p1 pointing at the open point. The score (1.1 − the friction
 coefficient: higher is better) is the score column, the object id (an integer) the grasp's
 name. Beside ``rect/`` the camera folder holds ``rgb/NNNN.png``, ``depth/NNNN.png`` (uint16
-millimetres) and ``label/NNNN.png`` (the per-pixel object ids, the mask). Files are read with
-``np.load(allow_pickle=False)`` after their header was checked: nothing is ever unpickled.
+millimetres) and ``label/NNNN.png`` (the per-pixel object ids, the mask). Files are read by
+:mod:`graspdata.npyfile` (header checked against the file's size, nothing ever unpickled).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import npyfile
 from ..dataset import Dataset, Sample
 from ..errors import DataError, Skip
 from ..geometry import is_rectangle
@@ -64,23 +65,6 @@ def find(root: Path) -> list[Path]:
     return files if root.is_file() else [p for p in files if p.parent.name == RECT_DIR]
 
 
-def _header(path: Path) -> tuple[tuple[int, ...], np.dtype]:
-    """(shape, dtype) from a ``.npy`` header, without reading the data; DataError for a file
-    that is not a ``.npy`` array."""
-    try:
-        with open(path, "rb") as f:
-            version = np.lib.format.read_magic(f)
-            if version == (1, 0):
-                shape, _, dtype = np.lib.format.read_array_header_1_0(f)
-            else:
-                shape, _, dtype = np.lib.format.read_array_header_2_0(f)
-    except OSError as e:
-        raise DataError(f"cannot read the file: {e.strerror or e}", path) from None
-    except ValueError as e:
-        raise DataError(f"not a NumPy .npy array ({e})", path) from None
-    return shape, dtype
-
-
 def _layout_error(shape: tuple[int, ...], dtype: np.dtype) -> str | None:
     """Why an array of this header is not a rectangle-label array (None: it is one)."""
     if dtype.hasobject:
@@ -95,21 +79,17 @@ def _layout_error(shape: tuple[int, ...], dtype: np.dtype) -> str | None:
 def sniff(path: Path) -> bool:
     """A ``.npy`` header saying (N, 7) real numbers."""
     try:
-        return _layout_error(*_header(path)) is None
+        return _layout_error(*npyfile.header(path)) is None
     except DataError:
         return False
 
 
 # -- reading --------------------------------------------------------------------------------------
 def _load(path: Path) -> np.ndarray:
-    why = _layout_error(*_header(path))
+    why = _layout_error(*npyfile.header(path))
     if why is not None:
         raise DataError(why, path)
-    try:
-        arr = np.load(path, allow_pickle=False)
-    except (ValueError, EOFError, OSError) as e:
-        raise DataError(f"not a readable .npy array ({e})", path) from None
-    return np.asarray(arr, dtype=np.float64)
+    return np.asarray(npyfile.load_npy(path), dtype=np.float64)
 
 
 def _row_reasons(a: np.ndarray) -> np.ndarray:
