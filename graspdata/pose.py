@@ -39,6 +39,9 @@ DEPTH_KINDS = ("z", "range")
 #: Reasons a grasp gets no pose.
 NO_DEPTH = "no valid depth inside the rectangle"
 OUTSIDE = "rectangle outside the depth image"
+#: Largest translation (metres) of a camera-to-base transform.
+MAX_TRANSLATION = 1e6
+NOT_FINITE = "pose not finite (extreme intrinsics, depth or transform)"
 #: Largest number of (grasp, pixel) cells gathered at once.
 _CHUNK_CELLS = 4_000_000
 
@@ -185,43 +188,48 @@ def grasp_poses(
         raise ValueError(
             f"the intrinsics are for {K.size[0]}×{K.size[1]} images, the depth is {W}×{H}"
         )
-    z, covered = median_depth(grasps, depth, K)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # judged below
+        z, covered = median_depth(grasps, depth, K)
+        c, s = np.cos(grasps.theta) / K.fx, np.sin(grasps.theta) / K.fy
+        norm = np.hypot(c, s)
+        closing = np.stack([c / norm, s / norm, np.zeros_like(c)], axis=1)
+        approach = np.broadcast_to([0.0, 0.0, 1.0], closing.shape)
+        jaw = np.cross(approach, closing)
+        rot = np.stack([closing, jaw, approach], axis=2)
+        pos = np.stack([(grasps.x - K.cx) * z / K.fx, (grasps.y - K.cy) * z / K.fy, z], axis=1)
+        yaw = np.mod(np.arctan2(closing[:, 1], closing[:, 0]), np.pi)
+        width = grasps.w * z * norm
+        frame = "camera"
+        if camera_to_base is not None:
+            T = np.asarray(camera_to_base, np.float64)
+            pos = pos @ T[:3, :3].T + T[:3, 3]
+            rot = T[:3, :3] @ rot
+            frame = "base"
+        finite = (
+            np.isfinite(pos).all(axis=1)
+            & np.isfinite(rot).all(axis=(1, 2))
+            & np.isfinite(yaw)
+            & np.isfinite(width)
+        )
     reason = np.where(covered == 0, OUTSIDE, np.where(np.isnan(z), NO_DEPTH, "")).astype(object)
-    c, s = np.cos(grasps.theta) / K.fx, np.sin(grasps.theta) / K.fy
-    norm = np.hypot(c, s)
-    closing = np.stack([c / norm, s / norm, np.zeros_like(c)], axis=1)
-    approach = np.broadcast_to([0.0, 0.0, 1.0], closing.shape)
-    jaw = np.cross(approach, closing)
-    rot = np.stack([closing, jaw, approach], axis=2)
-    pos = np.stack([(grasps.x - K.cx) * z / K.fx, (grasps.y - K.cy) * z / K.fy, z], axis=1)
-    yaw = np.mod(np.arctan2(closing[:, 1], closing[:, 0]), np.pi)
-    width = grasps.w * z * norm
-    frame = "camera"
-    if camera_to_base is not None:
-        T = np.asarray(camera_to_base, np.float64)
-        pos = pos @ T[:3, :3].T + T[:3, 3]
-        rot = T[:3, :3] @ rot
-        frame = "base"
+    reason[(reason == "") & ~finite] = NOT_FINITE
     bad = reason != ""
     pos[bad], rot[bad] = np.nan, np.nan
     return Poses(pos, rot, yaw, width, z, reason, frame)
 
 
 # -- the JSON files ----------------------------------------------------------------------------
-def _load_json(path: Path, what: str):
-    from .converters.base import read_text
-
-    try:
-        return json.loads(read_text(Path(path)))
-    except json.JSONDecodeError as e:
-        raise DataError(
-            f"malformed {what} JSON: {e.msg} (line {e.lineno})", path, e.lineno
-        ) from None
+def _is_number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def read_intrinsics(path: Path) -> Intrinsics:
-    """``{"fx", "fy", "cx", "cy"[, "depth_scale", "depth", "width", "height"]}``."""
-    doc = _load_json(path, "intrinsics")
+    """``{"fx", "fy", "cx", "cy"[, "depth_scale", "depth", "width", "height"]}``: focal
+    lengths and depth scale positive and finite, the principal point finite, the size whole
+    positive numbers; a DataError naming the file otherwise."""
+    from .converters.base import read_json
+
+    doc = read_json(Path(path))
     if not isinstance(doc, dict):
         raise DataError('expected a JSON object {"fx": ..., "fy": ..., "cx": ..., "cy": ...}', path)
     known = {"fx", "fy", "cx", "cy", "depth_scale", "depth", "width", "height"}
@@ -232,11 +240,16 @@ def read_intrinsics(path: Path) -> Intrinsics:
         if k not in doc:
             raise DataError(f"missing field {k!r}", path)
     for k in ("fx", "fy", "cx", "cy", "depth_scale", "width", "height"):
-        if k in doc and (not isinstance(doc[k], (int, float)) or isinstance(doc[k], bool)):
-            raise DataError(f"{k} must be a number, got {json.dumps(doc[k])}", path)
+        if k in doc and not _is_number(doc[k]):
+            raise DataError(f"{k} must be a number, got {json.dumps(doc[k])[:40]}", path)
     if ("width" in doc) != ("height" in doc):
         raise DataError("give both width and height, or neither", path)
-    size = (int(doc["width"]), int(doc["height"])) if "width" in doc else None
+    size = None
+    if "width" in doc:
+        w, h = doc["width"], doc["height"]
+        if not all(math.isfinite(v) and v == int(v) and 0 < v < 2**31 for v in (w, h)):
+            raise DataError(f"width and height must be positive whole numbers, got {w}, {h}", path)
+        size = (int(w), int(h))
     try:
         return Intrinsics(
             float(doc["fx"]),
@@ -251,24 +264,38 @@ def read_intrinsics(path: Path) -> Intrinsics:
         raise DataError(str(e), path) from None
 
 
+#: How far from orthonormal (any entry of RᵀR − I) and from 0 0 0 1 a rigid transform may be.
+RIGID_TOLERANCE = 1e-4
+
+
 def read_extrinsics(path: Path) -> np.ndarray:
-    """``{"camera_to_base": 4×4 rows}``: a rigid transform (rotation orthonormal within 1e-4,
-    determinant +1, last row 0 0 0 1)."""
-    doc = _load_json(path, "extrinsics")
+    """``{"camera_to_base": 4×4 rows}``: a rigid transform (rotation orthonormal within
+    RIGID_TOLERANCE, determinant +1, last row 0 0 0 1); a DataError naming the file otherwise."""
+    from .converters.base import read_json
+
+    doc = read_json(Path(path))
     if not isinstance(doc, dict) or "camera_to_base" not in doc:
         raise DataError('expected a JSON object {"camera_to_base": [[4 numbers] × 4]}', path)
-    try:
-        T = np.array(doc["camera_to_base"], dtype=np.float64)
-    except (TypeError, ValueError):
-        T = None
-    if T is None or T.shape != (4, 4) or not np.isfinite(T).all():
-        raise DataError("camera_to_base must be 4 rows of 4 finite numbers", path)
-    R = T[:3, :3]
-    if not np.allclose(T[3], [0, 0, 0, 1]):
-        raise DataError(f"camera_to_base's last row must be 0 0 0 1, got {T[3].tolist()}", path)
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+    rows = doc["camera_to_base"]
+    if not (
+        isinstance(rows, list)
+        and len(rows) == 4
+        and all(isinstance(r, list) and len(r) == 4 and all(map(_is_number, r)) for r in rows)
+    ):
+        raise DataError("camera_to_base must be 4 rows of 4 numbers", path)
+    T = np.array(rows, dtype=np.float64)
+    if not (np.isfinite(T).all() and np.abs(T).max() <= MAX_TRANSLATION):
         raise DataError(
-            "camera_to_base's rotation part is not a rotation (orthonormal, det +1)", path
+            f"camera_to_base must hold finite numbers of at most {MAX_TRANSLATION:.0e}", path
+        )
+    R = T[:3, :3]
+    if np.abs(T[3] - [0, 0, 0, 1]).max() > RIGID_TOLERANCE:
+        raise DataError(f"camera_to_base's last row must be 0 0 0 1, got {T[3].tolist()}", path)
+    if np.abs(R.T @ R - np.eye(3)).max() > RIGID_TOLERANCE or np.linalg.det(R) < 0:
+        raise DataError(
+            "camera_to_base's rotation part is not a rotation (orthonormal within "
+            f"{RIGID_TOLERANCE:g}, determinant +1)",
+            path,
         )
     return T
 

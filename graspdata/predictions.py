@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, TypeGuard
 import numpy as np
 
 from . import angles
+from .converters.base import MAX_VALUE
 from .dataset import Dataset
 from .errors import DataError, UsageError
 from .maps import from_maps as from_maps  # graspdata.predictions.from_maps
@@ -151,8 +152,10 @@ def _entry(path: Path, i: int, item, conv: str, default_jaw: float | None) -> En
                 v = math.nan
             elif not _is_number(v):
                 raise DataError(f"{at}: {f} must be a number, got {json.dumps(v)}", path)
-            elif not math.isfinite(v):
-                raise DataError(f"{at}: {f} is {v} (must be a finite number)", path)
+            elif not abs(v) <= MAX_VALUE:
+                raise DataError(
+                    f"{at}: {f} is {v} (must be a finite number within ±{MAX_VALUE:.0e})", path
+                )
             cols[f].append(v)
         if g["w"] < 0 or g.get("h", 0) < 0:
             which = "w" if g["w"] < 0 else "h"
@@ -223,8 +226,12 @@ def write(
 
 
 def dumps(doc: dict) -> str:
-    """The text of a predictions file holding ``doc`` (:func:`to_json`)."""
-    return json.dumps(doc, indent=1) + "\n"
+    """The text of a predictions file holding ``doc`` (:func:`to_json`); a DataError, not a
+    file holding ``NaN`` or ``Infinity``, when a value is not finite."""
+    try:
+        return json.dumps(doc, indent=1, allow_nan=False) + "\n"
+    except ValueError:
+        raise DataError("a prediction holds a NaN or infinite value: nothing written") from None
 
 
 # -- a dataset folder --------------------------------------------------------------------------

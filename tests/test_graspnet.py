@@ -155,7 +155,7 @@ def test_truncated_array_is_an_error(tmp_path):
     p.parent.mkdir()
     np.save(p, np.ones((50, 7)))
     p.write_bytes(p.read_bytes()[:-40])
-    with pytest.raises(DataError, match="not a readable .npy array"):
+    with pytest.raises(DataError, match="cut short"):
         graspnet.read_file(p)
 
 

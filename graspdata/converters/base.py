@@ -8,6 +8,7 @@ from __future__ import annotations
 import codecs
 import fnmatch
 import io
+import math
 import os
 import re
 from collections.abc import Iterator, Mapping
@@ -19,6 +20,7 @@ import numpy as np
 
 from ..dataset import Sample
 from ..errors import DataError, Skip
+from ..limits import MAX_JSON_DEPTH, MAX_JSON_NUMBER
 
 if TYPE_CHECKING:
     from .images import Listing
@@ -195,25 +197,87 @@ def read_text(path: Path) -> str:
 
 
 def read_json(path: Path) -> object:
-    """A JSON document (UTF-8, see :func:`read_text`); a DataError naming the file, never a
-    traceback, for malformed JSON, nesting deeper than the parser's stack or an integer of
-    more digits than Python converts."""
+    """A JSON document (UTF-8, see :func:`read_text`) as :func:`parse_json` reads it."""
     return parse_json(read_text(path), path)
 
 
+#: A byte table for :func:`_suspect_numbers`: digits → 0, e and E → e, + and - → s, else space.
+_NUMBER_CHARS = bytes(
+    48 if 48 <= c <= 57 else 101 if c in b"eE" else 115 if c in b"+-" else 32 for c in range(256)
+)
+
+
+def _suspect_numbers(data: bytes) -> bool:
+    """Whether the JSON text ``data`` may hold a number out of bounds: 19 digits in a row or
+    an exponent of 3 digits (in a string too: a false alarm costs only speed)."""
+    t = data.translate(_NUMBER_CHARS)
+    return b"0" * 19 in t or b"e000" in t or b"es000" in t
+
+
+def _json_number(text: str, kind: type) -> int | float:
+    """A JSON number token: at most MAX_JSON_NUMBER characters, an integer within int64, a
+    float finite (``1e999`` is not read as infinity)."""
+    if len(text) > MAX_JSON_NUMBER:
+        raise ValueError(
+            f"a number of {len(text)} characters (at most {MAX_JSON_NUMBER}): {text[:20]}..."
+        )
+    v = kind(text)
+    if kind is int and not -(2**63) <= v < 2**63:
+        raise ValueError(f"integer {text} is beyond the 64-bit range")
+    if kind is float and not math.isfinite(v):
+        raise ValueError(f"number {text} is beyond the floating-point range")
+    return v
+
+
+def _deep_at(data: bytes) -> int | None:
+    """The 1-based line where the JSON text ``data`` nests arrays and objects deeper than
+    MAX_JSON_DEPTH (brackets inside strings not counted); None where it does not. Linear and
+    vectorised, before parsing."""
+    b = np.frombuffer(data, dtype=np.uint8)
+    at = np.flatnonzero((b == 91) | (b == 123) | (b == 93) | (b == 125))  # [ { ] }
+    if len(at) <= 2 * MAX_JSON_DEPTH:
+        return None
+    quotes = np.flatnonzero(b == 34)
+    slash = np.flatnonzero(b == 92)  # only inside strings: a quote after an odd run is text
+    if len(slash) and len(quotes):
+        run_start = slash[np.r_[True, np.diff(slash) != 1]]
+        i = np.searchsorted(slash, quotes - 1)
+        ends_run = (i < len(slash)) & (slash[np.minimum(i, len(slash) - 1)] == quotes - 1)
+        start = run_start[np.searchsorted(run_start, quotes - 1, side="right") - 1]
+        quotes = quotes[~ends_run | ((quotes - start) % 2 == 0)]
+    at = at[np.searchsorted(quotes, at) % 2 == 0]  # outside strings
+    depth = np.cumsum(np.where((b[at] == 91) | (b[at] == 123), 1, -1))
+    over = np.flatnonzero(depth > MAX_JSON_DEPTH)
+    return None if not len(over) else data.count(b"\n", 0, int(at[over[0]])) + 1
+
+
 def parse_json(text: str, path: Path | str) -> object:
-    """The JSON document ``text``, read from ``path`` (named in errors, as :func:`read_json`)."""
+    """The JSON document ``text``, read from ``path`` (named in errors). A DataError naming the
+    file, never a traceback, for malformed JSON, nesting deeper than MAX_JSON_DEPTH, a number
+    of more than MAX_JSON_NUMBER characters, an integer beyond int64 or a float beyond the
+    float64 range. Only a text whose numbers may be out of bounds is parsed with the (slower)
+    checks of :func:`_json_number`."""
     import json
 
+    data = text.encode("utf-8", "surrogatepass")
+    line = _deep_at(data)
+    if line is not None:
+        raise DataError(f"JSON nested too deeply (more than {MAX_JSON_DEPTH} levels)", path, line)
+    hooks = {}
+    if _suspect_numbers(data):
+        hooks = {
+            "parse_int": lambda t: _json_number(t, int),
+            "parse_float": lambda t: _json_number(t, float),
+        }
     try:
-        return json.loads(text)
+        return json.loads(text, **hooks)
     except json.JSONDecodeError as e:
         raise DataError(
             f"malformed JSON: {e.msg} (line {e.lineno}, column {e.colno})", path, e.lineno
         ) from None
     except RecursionError:
         raise DataError("JSON nested too deeply", path) from None
-    except ValueError as e:  # an integer beyond sys.get_int_max_str_digits()
+    except ValueError as e:  # a number _json_number refused
         raise DataError(f"JSON value not readable ({e})", path) from None
 
 
