@@ -7,7 +7,6 @@ Folds are ``np.array_split`` of a seeded permutation of the images (or of the so
 
 from __future__ import annotations
 
-import csv
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,14 +45,10 @@ def object_ids(
 
 
 def read_object_csv(path: Path) -> dict[str, str]:
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
-    except FileNotFoundError:
-        raise UsageError(f"{path}: no such object mapping file") from None
-    if not rows or not {"sample", "object"} <= set(rows[0]):
-        raise DataError("object mapping needs a header with columns sample,object", path, 1)
-    return {r["sample"]: r["object"] for r in rows}
+    """sample id → object id from a CSV with the header ``sample,object``."""
+    from ..converters.split_assign import read_mapping_csv
+
+    return read_mapping_csv(path, "object", "objects")
 
 
 def kfold(
