@@ -12,6 +12,8 @@ from .errors import UsageError
 MAX_IMAGE_SIDE = 8192
 #: Largest network input side of the trainer (letterboxed images, a few GB of activations).
 MAX_INPUT_SIZE = 2048
+#: Largest channel count of a model config value a checkpoint may name (``head_channels``).
+MAX_CHANNELS = 4096
 #: Largest data of one ``.npy`` file, or of all members of one ``.npz`` file, in bytes (a
 #: GraspNet-1Billion label file is a few MB, a 640 × 480 float32 map 1.2 MB).
 MAX_ARRAY_BYTES = 1 << 30

@@ -80,7 +80,7 @@ def _spaced(rows: np.ndarray, cols: np.ndarray, spacing: int, width: int) -> np.
     log width), whatever the plateaus and the number of peaks asked for."""
     keep = np.zeros(len(rows), dtype=bool)
     last = np.full(width, -spacing, dtype=np.int64)  # per column, the row of its last peak
-    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]]) if len(rows) else []
+    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]]) if len(rows) else rows[:0]
     for a, b in zip(starts, [*starts[1:], len(rows)], strict=True):
         r, c = int(rows[a]), cols[a:b]
         near = np.r_[0, np.cumsum(last > r - spacing)]  # near[k]: recent peaks in columns < k

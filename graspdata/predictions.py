@@ -151,7 +151,7 @@ def _entry(path: Path, i: int, item, conv: str, default_jaw: float | None) -> En
             if v is None and f in ("h", "score") and f not in g:
                 v = math.nan
             elif not _is_number(v):
-                raise DataError(f"{at}: {f} must be a number, got {json.dumps(v)}", path)
+                raise DataError(f"{at}: {f} must be a number, got {json.dumps(v)[:40]}", path)
             elif not abs(v) <= MAX_VALUE:
                 raise DataError(
                     f"{at}: {f} is {v} (must be a finite number within ±{MAX_VALUE:.0e})", path

@@ -133,7 +133,9 @@ class DefaultPipeline:
 
         A = load()
 
-        return json.dumps(A.to_dict(A.Compose(self.build(width, height))), indent=2)
+        return json.dumps(
+            A.to_dict(A.Compose(self.build(width, height))), indent=2, allow_nan=False
+        )
 
 
 @dataclass(frozen=True, eq=False)

@@ -263,14 +263,13 @@ def parse_json(text: str, path: Path | str) -> object:
     line = _deep_at(data)
     if line is not None:
         raise DataError(f"JSON nested too deeply (more than {MAX_JSON_DEPTH} levels)", path, line)
-    hooks = {}
-    if _suspect_numbers(data):
-        hooks = {
-            "parse_int": lambda t: _json_number(t, int),
-            "parse_float": lambda t: _json_number(t, float),
-        }
+    checked = _suspect_numbers(data)
     try:
-        return json.loads(text, **hooks)
+        return json.loads(
+            text,
+            parse_int=(lambda t: _json_number(t, int)) if checked else None,
+            parse_float=(lambda t: _json_number(t, float)) if checked else None,
+        )
     except json.JSONDecodeError as e:
         raise DataError(
             f"malformed JSON: {e.msg} (line {e.lineno}, column {e.colno})", path, e.lineno

@@ -6,12 +6,14 @@ clear error naming the file."""
 from __future__ import annotations
 
 import io
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from ..errors import DataError, UsageError
+from ..limits import MAX_CHANNELS, MAX_INPUT_SIZE
 from ..outputs import atomic_write_bytes
 from .model import STRIDE, GRCenterNet, ModelConfig, check_input_size, load_model_state
 from .presets import TrainConfig
@@ -53,18 +55,35 @@ def load_checkpoint(path: Path) -> dict:
 
 
 def _check_fields(ckpt: dict, path: Path) -> None:
-    """The fields prediction uses, with their types: a crafted or damaged file is a DataError."""
+    """The fields prediction and export use, with their types and bounds: a crafted or damaged
+    file is one DataError (a model config value that is not a short name or a bounded
+    integer, an input size beyond its bound, a weight that is not a tensor)."""
     for key, kind in (("model_config", dict), ("state_dict", dict), ("input_size", int)):
         v = ckpt.get(key)
         if not isinstance(v, kind) or isinstance(v, bool):
             raise DataError(f"checkpoint field {key!r} is missing or not a {kind.__name__}", path)
+    size = ckpt["input_size"]
+    if not 0 < size <= MAX_INPUT_SIZE:  # before check_input_size prints a huge number
+        raise DataError(
+            f"checkpoint input size is not a multiple of 32 at most {MAX_INPUT_SIZE}", path
+        )
     try:
-        check_input_size(ckpt["input_size"])
+        check_input_size(size)
     except ValueError as e:
         raise DataError(f"checkpoint {e}", path) from None
+    for name, f in ((f.name, f) for f in fields(ModelConfig)):
+        v = ckpt["model_config"].get(name, f.default)
+        if f.type in ("int", int):
+            if not isinstance(v, int) or isinstance(v, bool) or not 0 < v <= MAX_CHANNELS:
+                raise DataError(
+                    f"checkpoint model config {name!r} must be an integer in 1..{MAX_CHANNELS}",
+                    path,
+                )
+        elif not isinstance(v, str) or len(v) > 64:
+            raise DataError(f"checkpoint model config {name!r} must be a short name", path)
     bad = [k for k, v in ckpt["state_dict"].items() if not isinstance(v, torch.Tensor)]
     if bad:
-        raise DataError(f"checkpoint weight {str(bad[0])!r} is not a tensor", path)
+        raise DataError(f"checkpoint weight {str(bad[0])[:80]!r} is not a tensor", path)
 
 
 def checkpoint_config(ckpt: dict, source: str | Path) -> ModelConfig:
