@@ -1,6 +1,6 @@
 """NumPy ``.npy`` and ``.npz`` files read without trusting them: the one place graspdata reads
 arrays from disk. A header's shape × dtype is checked against the bytes the file (or the
-``.npz`` member) really holds and against :data:`~graspdata.limits.MAX_ARRAY_BYTES` before
+``.npz`` member) really holds and against :data:`graspdata.limits.MAX_ARRAY_BYTES` before
 anything is allocated; object arrays are refused, nothing is ever unpickled."""
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import IO
 
 import numpy as np
 
+from . import limits
 from .errors import DataError
-from .limits import MAX_ARRAY_BYTES
 
 
 def read_header(f: IO[bytes], path: Path | str) -> tuple[tuple[int, ...], bool, np.dtype]:
@@ -45,9 +45,7 @@ def header(path: Path) -> tuple[tuple[int, ...], np.dtype]:
     return shape, dtype
 
 
-def _read_data(
-    f: IO[bytes], held: int, path: Path | str, what: str, budget: int = MAX_ARRAY_BYTES
-) -> np.ndarray:
+def _read_data(f: IO[bytes], held: int, path: Path | str, what: str, budget: int) -> np.ndarray:
     """The array whose header starts ``f``; ``held``: the bytes the file really holds after
     the header (at most), ``budget``: the bytes this array may still take."""
     shape, fortran, dtype = read_header(f, path)
@@ -63,8 +61,8 @@ def _read_data(
         )
     if nbytes > budget:
         raise DataError(
-            f"{what}array of {nbytes} bytes is too large (at most {MAX_ARRAY_BYTES} bytes per "
-            "file)",
+            f"{what}array of {nbytes} bytes is too large (at most {limits.MAX_ARRAY_BYTES} bytes "
+            "per file)",
             path,
         )
     buf = bytearray(nbytes)
@@ -79,7 +77,7 @@ def load_npy(path: Path) -> np.ndarray:
     """The array of a ``.npy`` file (see the module docstring); DataError naming the file."""
     try:
         with open(path, "rb") as f:
-            return _read_data(f, os.fstat(f.fileno()).st_size, path, "")
+            return _read_data(f, os.fstat(f.fileno()).st_size, path, "", limits.MAX_ARRAY_BYTES)
     except OSError as e:
         raise DataError(f"cannot read the file: {e.strerror or e}", path) from None
 
@@ -89,7 +87,7 @@ def load_npz(path: Path) -> dict[str, np.ndarray]:
     member checked against its real size and all together against ``MAX_ARRAY_BYTES``;
     DataError naming the file (and member) for a damaged, truncated or lying one."""
     out: dict[str, np.ndarray] = {}
-    budget = MAX_ARRAY_BYTES
+    budget = limits.MAX_ARRAY_BYTES
     try:
         with zipfile.ZipFile(path) as z:
             for info in z.infolist():

@@ -129,6 +129,18 @@ def test_peaks_match_the_documented_rule(seed, md, thr, n):
     np.testing.assert_array_equal(peaks(q, md, thr, n), reference_peaks(q, md, thr, n))
 
 
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 9), st.sampled_from([2, 5, 9]))
+def test_peaks_on_wide_plateaus_match_the_documented_rule(seed, md, block):
+    """Plateaus wider than the spacing (blocks of equal values), where the row-by-row
+    thinning must keep exactly what the greedy loop over all candidates keeps."""
+    rng = np.random.default_rng(seed)
+    small = rng.integers(0, 3, size=(60 // block + 1, 70 // block + 1)).astype(float)
+    q = np.kron(small, np.ones((block, block)))[:60, :70]
+    for n in (None, 2):
+        np.testing.assert_array_equal(peaks(q, md, 0.5, n), reference_peaks(q, md, 0.5, n))
+
+
 def test_bad_maps_are_value_errors():
     q = gaussian((40, 40), 20, 20)
     with pytest.raises(ValueError, match="cos and sin"):
