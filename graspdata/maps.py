@@ -50,7 +50,7 @@ def peaks(
     md = int(min_distance)
     if md < 0:
         raise ValueError("min_distance must be ≥ 0")
-    size = 2 * md + 1
+    size = 2 * min(md, max(q.shape)) + 1  # a wider window sees the whole map all the same
     local_max = cv2.dilate(q, np.ones((size, size), np.uint8), borderType=cv2.BORDER_REPLICATE)
     mask = q == local_max
     if mask.all():
@@ -81,7 +81,7 @@ def _spaced(rows: np.ndarray, cols: np.ndarray, spacing: int, width: int) -> np.
     keep = np.zeros(len(rows), dtype=bool)
     last = np.full(width, -spacing, dtype=np.int64)  # per column, the row of its last peak
     starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]]) if len(rows) else rows[:0]
-    for a, b in zip(starts, [*starts[1:], len(rows)], strict=True):
+    for a, b in zip(starts, np.r_[starts[1:], len(rows)][: len(starts)], strict=True):
         r, c = int(rows[a]), cols[a:b]
         near = np.r_[0, np.cumsum(last > r - spacing)]  # near[k]: recent peaks in columns < k
         blocked = near[np.minimum(c + spacing, width)] - near[np.maximum(c - spacing + 1, 0)]

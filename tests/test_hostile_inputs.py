@@ -187,6 +187,19 @@ def test_plateau_map_peaks_are_fast_whatever_top_k(tmp_path):
     assert pk[:3].tolist() == [[20, 20], [20, 40], [20, 60]]
 
 
+def test_peaks_without_candidates_or_with_a_huge_spacing_are_empty_not_errors():
+    q = np.random.default_rng(0).random((30, 40))  # all below 1.0
+    assert peaks(q, 20, 1.0, None).shape == (0, 2)
+    # a window wider than the map is the whole map (no (2·10⁹+1)² kernel is made), and no
+    # pixel lies 10⁹ from every edge
+    tracemalloc.start()
+    try:
+        assert peaks(q, 10**9, 0.0, None).shape == (0, 2)
+        assert tracemalloc.get_traced_memory()[1] < 1 << 20
+    finally:
+        tracemalloc.stop()
+
+
 # -- JSON inputs ----------------------------------------------------------------------------------
 GRASP = '{"x": 1, "y": 2, "w": 3, "h": 4, "theta": 0}'
 
