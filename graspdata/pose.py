@@ -219,15 +219,11 @@ def grasp_poses(
 
 
 # -- the JSON files ----------------------------------------------------------------------------
-def _is_number(v: object) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
 def read_intrinsics(path: Path) -> Intrinsics:
     """``{"fx", "fy", "cx", "cy"[, "depth_scale", "depth", "width", "height"]}``: focal
     lengths and depth scale positive and finite, the principal point finite, the size whole
     positive numbers; a DataError naming the file otherwise."""
-    from .converters.base import read_json
+    from .converters.base import is_json_number, read_json
 
     doc = read_json(Path(path))
     if not isinstance(doc, dict):
@@ -240,7 +236,7 @@ def read_intrinsics(path: Path) -> Intrinsics:
         if k not in doc:
             raise DataError(f"missing field {k!r}", path)
     for k in ("fx", "fy", "cx", "cy", "depth_scale", "width", "height"):
-        if k in doc and not _is_number(doc[k]):
+        if k in doc and not is_json_number(doc[k]):
             raise DataError(f"{k} must be a number, got {json.dumps(doc[k])[:40]}", path)
     if ("width" in doc) != ("height" in doc):
         raise DataError("give both width and height, or neither", path)
@@ -271,7 +267,7 @@ RIGID_TOLERANCE = 1e-4
 def read_extrinsics(path: Path) -> np.ndarray:
     """``{"camera_to_base": 4×4 rows}``: a rigid transform (rotation orthonormal within
     RIGID_TOLERANCE, determinant +1, last row 0 0 0 1); a DataError naming the file otherwise."""
-    from .converters.base import read_json
+    from .converters.base import is_json_number, read_json
 
     doc = read_json(Path(path))
     if not isinstance(doc, dict) or "camera_to_base" not in doc:
@@ -280,7 +276,7 @@ def read_extrinsics(path: Path) -> np.ndarray:
     if not (
         isinstance(rows, list)
         and len(rows) == 4
-        and all(isinstance(r, list) and len(r) == 4 and all(map(_is_number, r)) for r in rows)
+        and all(isinstance(r, list) and len(r) == 4 and all(map(is_json_number, r)) for r in rows)
     ):
         raise DataError("camera_to_base must be 4 rows of 4 numbers", path)
     T = np.array(rows, dtype=np.float64)

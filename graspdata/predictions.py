@@ -26,12 +26,12 @@ from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
-from typing import TYPE_CHECKING, TypeGuard
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import angles
-from .converters.base import MAX_VALUE
+from .converters.base import MAX_VALUE, is_json_number
 from .dataset import Dataset
 from .errors import DataError, UsageError
 from .maps import from_maps as from_maps  # graspdata.predictions.from_maps
@@ -72,10 +72,6 @@ class Predictions:
 
 
 # -- the JSON file -----------------------------------------------------------------------------
-def _is_number(v: object) -> TypeGuard[int | float]:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
 def read_json(path: Path, default_jaw: float | None = None, text: str | None = None) -> Predictions:
     """Read and check a predictions JSON file (see the module docstring); ``text``: its
     content, already read (from stdin: ``path`` then only names it)."""
@@ -150,7 +146,7 @@ def _entry(path: Path, i: int, item, conv: str, default_jaw: float | None) -> En
             v = g.get(f)
             if v is None and f in ("h", "score") and f not in g:
                 v = math.nan
-            elif not _is_number(v):
+            elif not is_json_number(v):
                 raise DataError(f"{at}: {f} must be a number, got {json.dumps(v)[:40]}", path)
             elif not abs(v) <= MAX_VALUE:
                 raise DataError(

@@ -14,7 +14,7 @@ import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeGuard
 
 import numpy as np
 
@@ -194,6 +194,11 @@ def read_text(path: Path) -> str:
     if not text.strip():
         raise DataError("empty file", path)
     return text
+
+
+def is_json_number(v: object) -> TypeGuard[int | float]:
+    """A number of a parsed JSON document (``true`` and ``false`` are not numbers)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def read_json(path: Path) -> object:
