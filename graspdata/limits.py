@@ -17,7 +17,7 @@ MAX_CHANNELS = 4096
 #: Largest data of one ``.npy`` file, or of all members of one ``.npz`` file, in bytes (a
 #: GraspNet-1Billion label file is a few MB, a 640 × 480 float32 map 1.2 MB).
 MAX_ARRAY_BYTES = 1 << 30
-#: Deepest nesting of arrays and objects in a JSON input (predictions files need 7).
+#: Deepest nesting of arrays and objects in a JSON input (a predictions file with poses: 8).
 MAX_JSON_DEPTH = 64
 #: Longest number in a JSON input, in characters (a float64 needs at most 24).
 MAX_JSON_NUMBER = 100

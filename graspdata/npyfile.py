@@ -51,6 +51,8 @@ def _read_data(f: IO[bytes], held: int, path: Path | str, what: str, budget: int
     shape, fortran, dtype = read_header(f, path)
     if dtype.hasobject:
         raise DataError(f"{what}pickled array (an object dtype): refused, never unpickled", path)
+    if any(d < 0 for d in shape):
+        raise DataError(f"{what}its header declares a negative dimension: shape {shape}", path)
     nbytes = math.prod(shape) * dtype.itemsize  # Python ints: no overflow
     start = f.tell()
     if nbytes > held - start:
@@ -70,7 +72,10 @@ def _read_data(f: IO[bytes], held: int, path: Path | str, what: str, budget: int
     if got != nbytes:
         raise DataError(f"{what}cut short: {got} of {nbytes} data bytes", path)
     arr = np.frombuffer(buf, dtype=dtype)
-    return arr.reshape(shape[::-1]).T if fortran else arr.reshape(shape)
+    try:  # a zero dimension beside a huge one holds no bytes, yet no array has that shape
+        return arr.reshape(shape[::-1]).T if fortran else arr.reshape(shape)
+    except ValueError as e:
+        raise DataError(f"{what}no array can have the declared shape {shape} ({e})", path) from None
 
 
 def load_npy(path: Path) -> np.ndarray:

@@ -56,8 +56,9 @@ def graspnet_file(root: Path, data: bytes) -> Path:
         (lambda: npy_header((10, 7)) + bytes(8 * 70 - 1), "cut short"),
         (lambda: npy_header((10, 7), "|O") + bytes(80), "pickled"),
         (lambda: b"\x93NUMPY\x01\x00" + b"\xff\xff" + b"{", "not a NumPy .npy array"),
+        (lambda: npy_header((-1, 7)) + bytes(56), "negative dimension"),
     ],
-    ids=["terabyte-shape", "one-byte-short", "object-dtype", "header-cut"],
+    ids=["terabyte-shape", "one-byte-short", "object-dtype", "header-cut", "negative"],
 )
 def test_npy_that_lies_is_one_line_and_nothing_written(tmp_path, make, expect):
     f = graspnet_file(tmp_path / "src", make())
@@ -124,6 +125,10 @@ GOOD_NPZ = real_npz(quality=Q, angle=np.zeros_like(Q))
             npz_bytes({"quality.npy": npy_header((100_000, 100_000)) + bytes(64)}),
             "member 'quality': cut short or lying about its size",
         ),
+        (
+            npz_bytes({"quality.npy": npy_header((0, 10**30))}),
+            "member 'quality': no array can have the declared shape",
+        ),
         (GOOD_NPZ[: len(GOOD_NPZ) // 2], "not a readable .npz file"),
         (GOOD_NPZ[:-30], "not a readable .npz file"),
         (real_npz(quality=Q, angle=Q, scale=np.array([1.0, 2.0])), "'scale' must be one number"),
@@ -134,6 +139,7 @@ GOOD_NPZ = real_npz(quality=Q, angle=np.zeros_like(Q))
     ],
     ids=[
         "lying-member",
+        "zero-by-huge",
         "truncated-half",
         "truncated-directory",
         "scale-not-scalar",
