@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run
+from conftest import run, with_depth
 from test_reliability import one_error
 
 from graspdata import limits, npyfile, predictions
@@ -331,6 +331,60 @@ def test_a_pose_from_extreme_intrinsics_is_refused_never_written_as_infinity():
     assert doc["meta"]["pose"]["without_pose"] == {NOT_FINITE: 2}
     # an ordinary camera on the same grasps: both poses valid (the check does not over-reach)
     assert grasp_poses(g, depth, Intrinsics(500.0, 500.0, 32.0, 24.0)).valid.all()
+
+
+@pytest.fixture(scope="module")
+def untrained(tmp_path_factory) -> Path:
+    """A graspdata checkpoint of an untrained ResNet18 at 64 px (made in well under a second:
+    its predictions are arbitrary, which is all a test of the pose output needs)."""
+    import torch
+
+    from graspdata.train.checkpoint import CKPT_FORMAT
+    from graspdata.train.model import GRCenterNet, ModelConfig
+
+    torch.manual_seed(0)
+    cfg = ModelConfig("resnet18", "none", "conv", "theta")
+    state = GRCenterNet(cfg).state_dict()
+    path = tmp_path_factory.mktemp("ckpt") / "c.pt"
+    ck = {"format": CKPT_FORMAT, "model_config": cfg.to_dict(), "state_dict": state}
+    torch.save({**ck, "input_size": 64}, path)
+    return path
+
+
+def test_predict_with_extreme_intrinsics_writes_no_infinity(untrained, sample_data, tmp_path):
+    data = with_depth(sample_data, tmp_path / "data")
+    K = tmp_path / "K.json"
+    K.write_text(json.dumps({"fx": 1e-320, "fy": 1e-320, "cx": 0, "cy": 0}))
+    out = tmp_path / "p.json"
+    args = ("--top-k", "2", "--threshold", "0", "--threads", "1")
+    r = run("predict", untrained, data, "--out", out, "--intrinsics", K, *args)
+    assert r.exit_code == 0, r.output
+    assert "24 without: pose not finite" in r.output, r.output
+    text = out.read_text()
+    assert "Infinity" not in text and "NaN" not in text
+    doc = json.loads(text)
+    assert doc["meta"]["pose"]["without_pose"] == {NOT_FINITE: 24}
+    assert all(g["pose"] is None for e in doc["predictions"] for g in e["grasps"])
+
+
+@pytest.mark.parametrize(
+    "K",
+    [
+        {"fx": 0, "fy": 1, "cx": 1, "cy": 1},
+        {"fx": 1, "fy": 1, "cx": 1, "cy": 1, "width": 1e20, "height": 1},
+    ],
+    ids=["zero-focal", "huge-size"],
+)
+def test_predict_with_bad_intrinsics_is_one_line_and_writes_nothing(
+    untrained, sample_data, tmp_path, K
+):
+    data = with_depth(sample_data, tmp_path / "data")
+    f = tmp_path / "K.json"
+    f.write_text(json.dumps(K))
+    out = tmp_path / "p.json"
+    line = one_error(run("predict", untrained, data, "--out", out, "--intrinsics", f), 1)
+    assert str(f) in line
+    assert not out.exists()
 
 
 def test_predictions_with_a_nan_are_refused_not_written(tmp_path):
