@@ -173,6 +173,19 @@ def test_npz_member_over_the_limit_is_refused_before_reading(tmp_path, monkeypat
     np.testing.assert_array_equal(npyfile.load_npz(p)["quality"], big)
 
 
+def test_npz_member_declaring_80_gb_allocates_nothing(tmp_path):
+    p = tmp_path / "lie.npz"
+    p.write_bytes(npz_bytes({"quality.npy": npy_header((100_000, 100_000)) + bytes(64)}))
+    tracemalloc.start()
+    try:
+        with pytest.raises(DataError, match="declares shape"):
+            npyfile.load_npz(p)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1 << 20, peak
+
+
 def _npy_bytes(a: np.ndarray) -> bytes:
     buf = io.BytesIO()
     np.save(buf, a)
