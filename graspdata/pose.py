@@ -240,6 +240,8 @@ def read_intrinsics(path: Path) -> Intrinsics:
             raise DataError(f"{k} must be a number, got {json.dumps(doc[k])[:40]}", path)
     if ("width" in doc) != ("height" in doc):
         raise DataError("give both width and height, or neither", path)
+    if doc.get("depth", "z") not in DEPTH_KINDS:  # before Intrinsics echoes a huge value
+        raise DataError(f"depth must be one of {', '.join(DEPTH_KINDS)}", path)
     size = None
     if "width" in doc:
         w, h = doc["width"], doc["height"]

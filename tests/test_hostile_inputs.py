@@ -287,6 +287,11 @@ def test_json_nesting_error_names_the_line_and_ignores_brackets_in_strings():
         ('{"fx": 1, "fy": 1, "cx": 1, "cy": 1, "width": 640.5, "height": 480}', "whole numbers"),
         ('{"fx": "600", "fy": 1, "cx": 1, "cy": 1}', 'fx must be a number, got "600"'),
         ("[" * 70 + "]" * 70, "nested too deeply"),
+        (
+            '{"fx": 1, "fy": 1, "cx": 1, "cy": 1, "depth": "' + "z" * 10**6 + '"}',
+            "one of z, range$",
+        ),
+        ('{"fx": 1, "fy": 1, "cx": 1, "cy": 1, "depth": ["z"]}', "depth must be one of z, range"),
     ],
 )
 def test_hostile_intrinsics_are_one_data_error_naming_the_file(tmp_path, doc, expect):
