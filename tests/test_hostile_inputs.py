@@ -193,7 +193,7 @@ def _npy_bytes(a: np.ndarray) -> bytes:
 
 
 # -- peak finding on plateaus -------------------------------------------------------------------
-def test_plateau_map_peaks_are_fast_whatever_top_k(tmp_path):
+def test_plateau_map_peaks_are_fast_whatever_top_k():
     q = np.full((1000, 1000), 0.5)
     q[0, 0] = 0.0  # not constant: every other pixel is a candidate peak
     start = time.perf_counter()
