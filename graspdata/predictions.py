@@ -26,11 +26,12 @@ from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
-from typing import TYPE_CHECKING, TypeGuard
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import angles
+from .converters.base import MAX_VALUE, is_json_number
 from .dataset import Dataset
 from .errors import DataError, UsageError
 from .maps import from_maps as from_maps  # graspdata.predictions.from_maps
@@ -71,10 +72,6 @@ class Predictions:
 
 
 # -- the JSON file -----------------------------------------------------------------------------
-def _is_number(v: object) -> TypeGuard[int | float]:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
 def read_json(path: Path, default_jaw: float | None = None, text: str | None = None) -> Predictions:
     """Read and check a predictions JSON file (see the module docstring); ``text``: its
     content, already read (from stdin: ``path`` then only names it)."""
@@ -149,10 +146,12 @@ def _entry(path: Path, i: int, item, conv: str, default_jaw: float | None) -> En
             v = g.get(f)
             if v is None and f in ("h", "score") and f not in g:
                 v = math.nan
-            elif not _is_number(v):
-                raise DataError(f"{at}: {f} must be a number, got {json.dumps(v)}", path)
-            elif not math.isfinite(v):
-                raise DataError(f"{at}: {f} is {v} (must be a finite number)", path)
+            elif not is_json_number(v):
+                raise DataError(f"{at}: {f} must be a number, got {json.dumps(v)[:40]}", path)
+            elif not abs(v) <= MAX_VALUE:
+                raise DataError(
+                    f"{at}: {f} is {v} (must be a finite number within ±{MAX_VALUE:.0e})", path
+                )
             cols[f].append(v)
         if g["w"] < 0 or g.get("h", 0) < 0:
             which = "w" if g["w"] < 0 else "h"
@@ -223,8 +222,12 @@ def write(
 
 
 def dumps(doc: dict) -> str:
-    """The text of a predictions file holding ``doc`` (:func:`to_json`)."""
-    return json.dumps(doc, indent=1) + "\n"
+    """The text of a predictions file holding ``doc`` (:func:`to_json`); a DataError, not a
+    file holding ``NaN`` or ``Infinity``, when a value is not finite."""
+    try:
+        return json.dumps(doc, indent=1, allow_nan=False) + "\n"
+    except ValueError:
+        raise DataError("a prediction holds a NaN or infinite value: nothing written") from None
 
 
 # -- a dataset folder --------------------------------------------------------------------------
