@@ -225,9 +225,10 @@ BAD_LINES = [
     ("0 0.1 0.2 0.4 0.2 0.4 0.4 0.1 nan", "non-numeric value 'nan'"),
     ("0.5 0.1 0.2 0.4 0.2 0.4 0.4 0.1 0.4", "class id '0.5' is not a whole number"),
     ("-1 0.1 0.2 0.4 0.2 0.4 0.4 0.1 0.4", "class id '-1' is not a whole number"),
+    ("x 0.1 0.2 0.4 0.2 0.4 0.4 0.1 0.4", "class id 'x' is not a number"),
     ("7 0.1 0.2 0.4 0.2 0.4 0.4 0.1 0.4", "class id 7 is not in the names of"),
-    ("0 0.1 0.2 1.4 0.2 1.4 0.4 0.1 0.4", "coordinate outside [0, 1]"),
-    ("0 -0.1 0.2 0.4 0.2 0.4 0.4 -0.1 0.4", "coordinate outside [0, 1]"),
+    ("0 0.1 0.2 1.4 0.2 1.4 0.4 0.1 0.4", "enclosing box outside [0, 1]"),  # width 1.3
+    ("0 -0.5 0.2 0.4 0.2 0.4 0.4 -0.5 0.4", "enclosing box outside [0, 1]"),  # centre -0.05
     ("0 0.1 0.2 0.1 0.2 0.1 0.2 0.1 0.2", "degenerate quadrilateral"),
 ]
 

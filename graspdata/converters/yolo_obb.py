@@ -29,11 +29,12 @@ from ..errors import DataError, Skip
 from ..imageio import read_image
 from ..outputs import atomic_write_text, safe_join
 from ..schema import GraspSet
-from . import split_assign
+from . import split_assign, yamlsafe
 from .base import ReadOptions, WriteOptions, WriteReport, head_lines, source_of, walk_files
 from .imageinfo import image_size
 from .images import LEFT_OUT, image_names, pick, place_file, search
 from .quad_text import (
+    NUMBER,
     first_non_number,
     format_rows,
     numbered_lines,
@@ -55,7 +56,9 @@ ANGLE_UNIT = None  # corners only
 DATA: tuple[str, ...] = ()
 LABELS, IMAGES, YAML = "labels", "images", "data.yaml"
 UNNAMED = "grasp"  # the class of grasps without a name
-_CLASS = re.compile(r"\d+")
+MAX_CLASS = 2**63 - 1  # class ids are int64
+_WHOLE = re.compile(r"[+-]?\d{1,19}")
+MAX_NAME = 200  # characters of a class name in data.yaml
 COUNTS = "expected 9 (class x1 y1 x2 y2 x3 y3 x4 y4) or 10 (and a score)"
 
 
@@ -79,16 +82,43 @@ def find(root: Path) -> list[Path]:
 
 
 def _is_line(text: str) -> bool:
-    """A whole class id, 8 fractions in [0, 1] and an optional score."""
+    """A class id, 8 fractions of :func:`in_frame` and an optional score."""
     toks = text.split()
-    if len(toks) not in (9, 10) or not _CLASS.fullmatch(toks[0]):
+    if len(toks) not in (9, 10) or isinstance(class_id(toks[0]), str):
         return False
     vals = numbers(toks[1:])
-    return vals is not None and all(0.0 <= v <= 1.0 for v in vals[:8])
+    return vals is not None and bool(in_frame(np.array([vals[:8]]))[0])
+
+
+def class_id(token: str) -> int | str:
+    """The class id a token names, or why it names none. As ultralytics reads it
+    (``ultralytics/data/utils.py`` verify_image_label: the line's values parsed as float32,
+    the class column cast to int): ``0.0``, ``+1`` and ``1e1`` are whole ids; ``0.5``, ``-1``,
+    a value beyond int64 or of thousands of digits are not."""
+    if not NUMBER.fullmatch(token):
+        return f"class id {token[:20]!r} is not a number"
+    v = int(token) if _WHOLE.fullmatch(token) else float(token)  # exact where it can be
+    if not (0 <= v <= MAX_CLASS and v == int(v)):
+        return f"class id {token[:20]!r} is not a whole number in 0..{MAX_CLASS}"
+    return int(v)
+
+
+def in_frame(frac: np.ndarray) -> np.ndarray:
+    """(N,) whether ultralytics keeps each row of (N, 8) corner fractions
+    (``ultralytics/data/utils.py`` verify_image_label: a polygon becomes its enclosing box
+    ``segments2boxes``, whose centre x, y, width and height, in float32, must all lie in
+    [0, 1]). So a corner slightly outside the image is kept when the box's centre and size are
+    inside: ``-0.01 0.2 0.4 0.2 0.4 0.4 -0.01 0.4`` is kept, ``-0.3 … 0.2 …`` (centre x < 0) is
+    not."""
+    xy = np.asarray(frac, dtype=np.float32).reshape(-1, 4, 2)
+    lo, hi = xy.min(axis=1), xy.max(axis=1)
+    box = np.concatenate([(lo + hi) / np.float32(2), hi - lo], axis=1)
+    return np.asarray(((box >= 0) & (box <= 1)).all(axis=1))
 
 
 def sniff(path: Path) -> bool:
-    """One of the first non-blank lines (up to 8) is a class id and 8 fractions in [0, 1]
+    """One of the first non-blank lines (up to 8) is a class id and 8 fractions (see
+    :func:`in_frame`)
     (a DOTA line of pixels, or one whose category is a number, is not), with or without a
     score; the others may be bad lines (reading reports them)."""
     return any(map(_is_line, head_lines(path) or []))
@@ -134,24 +164,21 @@ def class_names(yaml_path: Path) -> dict[int, str]:
 
 @lru_cache(maxsize=64)
 def _names(path: str, mtime_ns: int, size: int) -> dict[int, str]:
-    import yaml
-
-    from .base import read_text
-
-    try:
-        doc = yaml.safe_load(read_text(Path(path)))
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        line = None if mark is None else mark.line + 1
-        raise DataError(f"malformed YAML: {getattr(e, 'problem', None) or e}", path, line) from None
+    doc = yamlsafe.load(path)
     names = doc.get("names") if isinstance(doc, dict) else None
     if isinstance(names, list):
         names = dict(enumerate(names))
     if not isinstance(names, dict) or not names:
         raise DataError("no `names` (a list or a mapping of class ids to names)", path)
-    if not all(isinstance(k, int) and not isinstance(k, bool) for k in names):
-        raise DataError("`names` keys must be whole class ids (0: cup)", path)
-    return {k: str(v) for k, v in names.items()}
+    out: dict[int, str] = {}
+    for k, v in names.items():
+        if not isinstance(k, int) or isinstance(k, bool) or not 0 <= k <= MAX_CLASS:
+            raise DataError(f"`names` keys must be whole class ids 0..{MAX_CLASS} (0: cup)", path)
+        if isinstance(v, bool) or not isinstance(v, str | int) or len(str(v)) > MAX_NAME:
+            why = f"must be a name of at most {MAX_NAME} characters, not {repr(v)[:40]}"
+            raise DataError(f"`names` of class {k} {why}", path)
+        out[k] = str(v)
+    return out
 
 
 # -- reading ------------------------------------------------------------------------------------
@@ -208,21 +235,26 @@ def _parse(path: Path, names: dict[int, str] | None, yaml_path: Path | None):
         toks = body.split()
         why = None
         vals = numbers(toks[1:])
+        cls = class_id(toks[0])
         if len(toks) not in (9, 10):
             why = f"{len(toks)} values, {COUNTS}"
-        elif not _CLASS.fullmatch(toks[0]):
-            why = f"class id {toks[0][:20]!r} is not a whole number"
+        elif isinstance(cls, str):
+            why = cls
         elif vals is None:
             why = f"non-numeric value {first_non_number(toks[1:])}"
-        elif names is not None and int(toks[0]) not in names:
-            why = f"class id {int(toks[0])} is not in the names of {yaml_path}"
-        elif not all(0.0 <= v <= 1.0 for v in vals[:8]):
-            why = "coordinate outside [0, 1] (values are fractions of the image width and height)"
-        if why is not None or vals is None:
+        elif names is not None and cls not in names:
+            why = f"class id {cls} is not in the names of {yaml_path}"
+        if why is not None or vals is None or isinstance(cls, str):
             skips.append(Skip(str(path), why or "", n))
             continue
-        rows.append((n, int(toks[0]), vals[:8], vals[8] if len(vals) == 9 else np.nan))
-    return rows, skips
+        rows.append((n, cls, vals[:8], vals[8] if len(vals) == 9 else np.nan))
+    inside = in_frame(np.array([r[2] for r in rows], dtype=np.float64).reshape(-1, 8))
+    why = (
+        "enclosing box outside [0, 1] (values are fractions of the image width and height; "
+        "its centre and size must lie in [0, 1], as ultralytics checks)"
+    )
+    skips += [Skip(str(path), why, r[0]) for r, ok in zip(rows, inside, strict=True) if not ok]
+    return [r for r, ok in zip(rows, inside, strict=True) if ok], skips
 
 
 def read_file(

@@ -1,0 +1,150 @@
+"""Files as the real tools write and read them (issue 22, item 6), and hostile ``data.yaml``
+files: each case is a hand-made file, checked against the rule of the tool's own reader
+(named in each test) or against the one-line error graspdata promises."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import run_cli, write_png
+
+from graspdata import converters as C
+from graspdata.converters import yamlsafe, yolo_obb
+from graspdata.errors import DataError
+
+YOLO = Path(__file__).parent / "data" / "yolo-obb" / "hand"
+W, H = 200, 100
+
+
+@pytest.fixture
+def yolo(tmp_path: Path) -> Path:
+    """The hand-written YOLO-OBB dataset (tests/data/yolo-obb) with its 200×100 images."""
+    root = tmp_path / "yolo"
+    shutil.copytree(YOLO, root)
+    write_png(root / "images/train/a.png", W, H)
+    write_png(root / "images/val/b.png", W, H)
+    return root
+
+
+def _one_label(root: Path, *lines: str) -> Path:
+    f = root / "labels/train/a.txt"
+    f.write_text("".join(f"{ln}\n" for ln in lines))
+    return f
+
+
+def _grasps(root: Path):
+    ds = C.read(root)
+    return {s.id: s for s in ds}["a"].grasps, ds.skips
+
+
+# -- YOLO-OBB class ids: ultralytics parses the line as float32 and casts the class to int ------
+def test_class_ids_written_as_floats_read_as_ultralytics_reads_them(yolo):
+    """ultralytics/data/utils.py verify_image_label: ``np.array(x[0], dtype=np.float32)`` for
+    the class column, then ``int`` where it is used: ``0.0`` is 0, ``+1`` and ``1e0`` are 1."""
+    tokens = ["0.0", "+1", "1e0", "00"]
+    quad = "0.1 0.2 0.4 0.2 0.4 0.4 0.1 0.4"
+    _one_label(yolo, *(f"{t} {quad}" for t in tokens))
+    g, skips = _grasps(yolo)
+    expected = [int(np.float32(t)) for t in tokens]  # ultralytics' reading of each token
+    assert expected == [0, 1, 1, 0] and not skips
+    assert g.name.tolist() == [["cup", "mug"][i] for i in expected]
+
+
+@pytest.mark.parametrize(
+    "token",
+    ["99999999999999999999", "9" * 5000, "1e400", "9223372036854775808", "1.5", "-1"],
+)
+def test_a_class_id_beyond_int64_or_not_whole_is_one_line_naming_file_and_line(
+    yolo, tmp_path, token
+):
+    """Beyond int64 (or thousands of digits: more than Python's int() converts) is no class
+    id: the line is left out with its file and line, never a traceback; --strict fails."""
+    quad = "0.1 0.2 0.4 0.2 0.4 0.4 0.1 0.4"
+    _one_label(yolo, f"0 {quad}", f"{token} {quad}")
+    g, skips = _grasps(yolo)
+    assert len(g) == 1 and [(s.line, s.file.endswith("a.txt")) for s in skips] == [(2, True)]
+    assert "class id" in skips[0].reason and len(skips[0].reason) < 200
+    code, out = run_cli("convert", yolo, tmp_path / "o", "--to", "cornell", "--strict", "-v")
+    assert code == 1 and "a.txt:2: class id" in out and "Traceback" not in out
+    assert not (tmp_path / "o").exists()
+
+
+# -- YOLO-OBB corners: ultralytics checks the enclosing box's centre and size -----------------
+def _ultralytics_keeps(frac: list[float]) -> bool:
+    """verify_image_label's test on a polygon line, written out: segments2boxes (min/max of
+    the corners, float32) → xywh; ``points.max() <= 1`` and ``lb.min() >= 0``."""
+    xy = np.array(frac, dtype=np.float32).reshape(4, 2)
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    xywh = np.array([*(lo + hi) / 2, *(hi - lo)], dtype=np.float32)
+    return bool(xywh.max() <= 1 and xywh.min() >= 0)
+
+
+CORNER_CASES = [
+    [-0.01, 0.2, 0.4, 0.2, 0.4, 0.4, -0.01, 0.4],  # a corner left of the image: kept
+    [0.9, 0.2, 1.02, 0.2, 1.02, 0.4, 0.9, 0.4],  # right of it: centre 0.96, kept
+    [0.1, -0.05, 0.4, -0.05, 0.4, 0.4, 0.1, 0.4],  # above it: kept
+    [-0.3, 0.2, 0.2, 0.2, 0.2, 0.4, -0.3, 0.4],  # centre x −0.05: refused
+    [0.5, 0.2, 1.6, 0.2, 1.6, 0.4, 0.5, 0.4],  # centre x 1.05, width 1.1: refused
+    [-0.2, 0.2, 1.1, 0.2, 1.1, 0.4, -0.2, 0.4],  # width 1.3: refused
+]
+
+
+@pytest.mark.parametrize("frac", CORNER_CASES)
+def test_corners_slightly_outside_are_kept_exactly_when_ultralytics_keeps_them(yolo, frac):
+    _one_label(yolo, "1 0.1 0.2 0.4 0.2 0.4 0.4 0.1 0.4", "0 " + " ".join(map(str, frac)))
+    g, skips = _grasps(yolo)
+    keeps = _ultralytics_keeps(frac)
+    assert len(g) == 1 + keeps and len(skips) == int(not keeps)
+    if keeps:  # kept as written: fraction × image size, not clipped
+        np.testing.assert_allclose(g.corners[1], np.reshape(frac, (4, 2)) * (W, H), atol=1e-9)
+    else:
+        assert skips[0].line == 2 and "enclosing box outside [0, 1]" in skips[0].reason
+    assert bool(yolo_obb.in_frame(np.array([frac]))[0]) == keeps
+
+
+# -- data.yaml: bounded before anything is built ------------------------------------------------
+BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{k}: &{k} [{', '.join([f'*{p}'] * 9)}]\n" for p, k in zip("abcdefgh", "bcdefghi", strict=True)
+)
+HOSTILE_YAML = [
+    (BOMB + "names: [cup, mug]\n", "alias *a not allowed", 2),
+    ("base: &b {0: cup}\nnames:\n  <<: *b\n  1: mug\n", "alias *b not allowed", 3),
+    ("names: " + "[" * 200 + "]" * 200 + "\n", "nested deeper than 16 levels", 1),
+    ("names: {0: [cup]}\n", "`names` of class 0 must be a name", None),
+    ("names: [cup, {a: b}]\n", "`names` of class 1 must be a name", None),
+    (f"names: [{'x' * 201}]\n", "at most 200 characters", None),
+    ("names: {0: yes}\n", "`names` of class 0 must be a name", None),  # YAML 1.1: a bool
+    ("names: {99999999999999999999: cup}\n", "keys must be whole class ids 0..", None),
+    ("names: {-1: cup}\n", "keys must be whole class ids 0..", None),
+    (f"nc: {'9' * 5000}\nnames: [cup, mug]\n", "YAML value not readable", None),
+    ("names: !!python/object:os.system [ls]\n", "malformed YAML", 1),
+]
+
+
+@pytest.mark.parametrize("text,why,line", HOSTILE_YAML)
+def test_a_hostile_data_yaml_is_one_error_naming_it(yolo, tmp_path, text, why, line):
+    (yolo / "data.yaml").write_text(text)
+    with pytest.raises(DataError, match=why.replace("*", r"\*").replace("[", r"\[")) as e:
+        C.read(yolo)
+    assert e.value.file.endswith("data.yaml") and e.value.line == line
+    code, out = run_cli("convert", yolo, tmp_path / "o", "--to", "cornell")
+    assert code == 1 and out.count("\n") == 1 and "data.yaml" in out
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_data_yaml_larger_than_the_bound_is_refused_from_its_size(yolo, tmp_path):
+    """The size on disk is checked before a byte is parsed (a long comment: harmless to parse,
+    so only the size rule can refuse it)."""
+    f = yolo / "data.yaml"
+    f.write_text("names: [cup, mug]\n#" + "x" * yamlsafe.MAX_BYTES + "\n")
+    with pytest.raises(DataError, match=f"more than the {yamlsafe.MAX_BYTES} read"):
+        C.read(yolo)
+
+
+def test_a_plain_anchor_without_alias_and_a_name_list_still_read(yolo):
+    (yolo / "data.yaml").write_text("train: &t images/train\nnames: [cup, 7]\n")
+    g, skips = _grasps(yolo)
+    assert g.name.tolist() == ["cup", "7"] and not skips
