@@ -148,3 +148,80 @@ def test_a_plain_anchor_without_alias_and_a_name_list_still_read(yolo):
     (yolo / "data.yaml").write_text("train: &t images/train\nnames: [cup, 7]\n")
     g, skips = _grasps(yolo)
     assert g.name.tolist() == ["cup", "7"] and not skips
+
+
+# -- CVAT: a project export ---------------------------------------------------------------------
+def _project_export(root: Path) -> Path:
+    """A CVAT project export in "CVAT for images 1.1", laid out as CVAT's exporter writes it
+    (cvat/apps/dataset_manager/formats/cvat.py dump_as_cvat_annotation: ``<meta><project>``
+    with ``<subsets>`` one a line, and ``subset`` / ``task_id`` on every ``<image>``; the
+    images under ``images/<subset>/``): the name ``a.png`` in both subsets, different boxes
+    and image sizes."""
+    write_png(root / "images/Train/a.png", 64, 48)
+    write_png(root / "images/Validation/a.png", 80, 60)
+    write_png(root / "images/Validation/b.png", 80, 60)
+    box = (
+        '<box label="grasp" source="manual" occluded="0" '
+        'xtl="{}" ytl="10" xbr="30" ybr="20" z_order="0"/>'
+    )
+    (root / "annotations.xml").write_text(
+        '<?xml version="1.0" encoding="utf-8"?>\n<annotations>\n  <version>1.1</version>\n'
+        "  <meta>\n    <project>\n      <id>1</id>\n      <name>grasps</name>\n"
+        "      <labels><label><name>grasp</name><type>rectangle</type></label></labels>\n"
+        "      <subsets>Train\nValidation</subsets>\n    </project>\n  </meta>\n"
+        '  <image id="0" name="a.png" subset="Train" task_id="1" width="64" height="48">\n'
+        f"    {box.format(10)}\n  </image>\n"
+        '  <image id="1" name="a.png" subset="Validation" task_id="2" width="80" height="60">\n'
+        f"    {box.format(14)}\n  </image>\n"
+        '  <image id="2" name="b.png" subset="Validation" task_id="2" width="80" height="60">\n'
+        "  </image>\n</annotations>\n"
+    )
+    return root
+
+
+def test_a_cvat_project_export_with_one_name_in_two_subsets_reads_as_datumaro_keys_it(tmp_path):
+    """Datumaro (plugins/data_formats/cvat/base.py, and CVAT's own CvatExtractor) keys an item
+    by (subset, name) and finds its image as ``images/<subset>/<name>``: the two ``a.png`` are
+    two samples, ``Train/a`` and ``Validation/a``, each with its own image, size and box; a
+    name that does not repeat keeps its plain id."""
+    root = _project_export(tmp_path / "export")
+    ds = C.read(root)
+    by = {s.id: s for s in ds}
+    assert sorted(by) == ["Train/a", "Validation/a", "b"] and not ds.skips
+    for sid, subset, size, xtl in (
+        ("Train/a", "Train", (64, 48), 10),
+        ("Validation/a", "Validation", (80, 60), 14),
+    ):
+        s = by[sid]
+        assert s.image == root / f"images/{subset}/a.png" and s.size == size
+        assert s.meta["split"] == subset
+        np.testing.assert_allclose(s.grasps.params[0, :4], [(xtl + 30) / 2, 15, 30 - xtl, 10])
+    code, out = run_cli("stats", root)
+    assert code == 0 and "Traceback" not in out
+    code, out = run_cli("convert", root, tmp_path / "c", "--to", "cvat")
+    assert code == 0, out
+    back = {s.id: s for s in C.read(tmp_path / "c")}
+    assert sorted(back) == ["Train/a", "Validation/a", "b"]
+    assert back["Validation/a"].image == tmp_path / "c/images/Validation/a.png"
+
+
+@pytest.mark.parametrize("z", ["9" * 30, "9" * 5000, "-9223372036854775809", "2.5", "x"])
+def test_a_cvat_z_order_beyond_int64_or_not_whole_is_one_line_with_its_line(tmp_path, z):
+    """Datumaro reads ``z_order`` with ``int()`` into an int64 column; a value beyond it (or
+    of thousands of digits) leaves that shape out, reported with file and line."""
+    root = _project_export(tmp_path / "export")
+    xml = root / "annotations.xml"
+    xml.write_text(
+        xml.read_text().replace(
+            'xtl="14" ytl="10" xbr="30" ybr="20" z_order="0"',
+            f'xtl="14" ytl="10" xbr="30" ybr="20" z_order="{z}"',
+        )
+    )
+    ds = C.read(root)
+    (skip,) = ds.skips
+    assert skip.line == 17 and "z_order" in skip.reason and "within int64" in skip.reason
+    assert len(skip.reason) < 200
+    assert {s.id: len(s.grasps) for s in ds}["Validation/a"] == 0
+    code, out = run_cli("convert", root, tmp_path / "o", "--to", "cornell", "--strict", "-v")
+    assert code == 1 and "annotations.xml:17: <box> z_order" in out and "Traceback" not in out
+    assert not (tmp_path / "o").exists()

@@ -141,10 +141,16 @@ def _polygon(el: etree._Element) -> np.ndarray:
 
 
 def _int_attr(el: etree._Element, key: str) -> int:
+    """A whole-number attribute (0 where absent) within int64, as CVAT writes it (Datumaro
+    reads it with ``int()``)."""
+    text = el.get(key, "0")
     try:
-        return int(el.get(key, "0"))
+        v = int(text) if len(text) <= 40 else None
     except ValueError:
-        return 0
+        v = None
+    if v is None or not -(2**63) <= v < 2**63:
+        raise _Bad(f"<{el.tag}> {key} {text.strip()[:40]!r} is not a whole number within int64")
+    return v
 
 
 def _size(el: etree._Element, path: Path, skips: list[Skip]) -> tuple[int, int] | None:
@@ -187,16 +193,37 @@ def read_file(
         elif el.tag == "track":
             why = "<track> (CVAT for video) not read: export the task as CVAT for images"
             skips.append(Skip(str(path), why, el.sourceline, max(len(el), 1)))
-    ids = [_sample_id(el.get("name") or "") for el in images]
-    twice = {k for k, n in Counter(ids).items() if n > 1}
     samples = []
-    for el, sid in zip(images, ids, strict=True):
-        name = el.get("name")
-        if not name:
+    for el, sid in zip(images, _ids(images), strict=True):
+        if not el.get("name"):
             skips.append(Skip(str(path), "<image> has no name: left out", el.sourceline, len(el)))
             continue
-        samples.append(_sample(el, name if sid in twice else sid, path, root, opts, skips))
+        samples.append(_sample(el, sid, path, root, opts, skips))
     return samples, skips
+
+
+def _ids(images: list[etree._Element]) -> list[str]:
+    """Each ``<image>``'s sample id: its name without the image extension; where that repeats,
+    qualified by the image's ``subset`` as ``<subset>/<id>`` (a project export, whose subsets
+    may hold the same names: CVAT's importer and Datumaro key an item by (subset, name));
+    where it still repeats, the name with its extension (qualified likewise)."""
+    names = [el.get("name") or "" for el in images]
+    subsets = [_subset(el) for el in images]
+    stems = [_sample_id(n) for n in names]
+    twice = Counter(stems)
+    ids = [f"{u}/{s}" if twice[s] > 1 and u else s for s, u in zip(stems, subsets, strict=True)]
+    twice = Counter(ids)
+    return [
+        (f"{u}/{n}" if u else n) if twice[i] > 1 else i
+        for i, n, u in zip(ids, names, subsets, strict=True)
+    ]
+
+
+def _subset(el: etree._Element) -> str:
+    """The ``subset`` of an ``<image>`` of a project export ("" where none), slashes and a
+    bare ``..`` made harmless: it becomes a folder of output paths."""
+    subset = re.sub(r"[/\\]", "_", (el.get("subset") or "").strip())
+    return "" if subset in (".", "..") else subset
 
 
 def _sample(
@@ -212,18 +239,19 @@ def _sample(
     names, occluded, z_order, polygon = [], [], [], []
     for shape in el:
         try:
+            if shape.tag not in ("box", "polygon"):
+                raise _Bad(f"<{shape.tag}> is not a grasp (a <box> or 4-point <polygon>)")
+            z = _int_attr(shape, "z_order")
             if shape.tag == "box":
                 boxes.append(_box(shape))
-            elif shape.tag == "polygon":
-                quads.append(_polygon(shape))
             else:
-                raise _Bad(f"<{shape.tag}> is not a grasp (a <box> or 4-point <polygon>)")
+                quads.append(_polygon(shape))
         except _Bad as e:
             skips.append(Skip(str(path), f"{e}: left out", shape.sourceline))
             continue
         names.append(shape.get("label") or "")
         occluded.append(shape.get("occluded") == "1")
-        z_order.append(_int_attr(shape, "z_order"))
+        z_order.append(z)
         polygon.append(shape.tag == "polygon")
     is_poly = np.array(polygon, dtype=bool)
     c = np.zeros((len(polygon), 4, 2))
@@ -242,6 +270,8 @@ def _sample(
     wanted = [name, *([f"{IMAGES_DIR}/{subset}/{name}"] if subset else []), f"{IMAGES_DIR}/{name}"]
     image, skip = locate(path, root, opts, [n for w in wanted for n in image_names(w)])
     meta: dict = {"cvat_name": name}
+    if _subset(el):
+        meta["split"] = _subset(el)  # what YOLO-OBB writes as its split folder
     if skip is not None:
         skips.append(skip)
         meta[LEFT_OUT] = True
