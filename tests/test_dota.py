@@ -127,7 +127,7 @@ BAD_LINES = [
     ("20 20 80 20 80 40 20 40 cup 0 extra", "11 values"),
     ("20 20 80 20 80 40 20 x cup 0", "non-numeric coordinate 'x'"),
     ("20 20 80 20 80 40 20 nan cup 0", "non-numeric coordinate 'nan'"),
-    ("20 20 80 20 80 40 20 40 cup 2", "difficult must be 0 or 1, not '2'"),
+    ("20 20 80 20 80 40 20 40 cup x", "difficult must be a whole number within int64, not 'x'"),
     ("20 20 20 20 20 20 20 20 cup 0", "degenerate quadrilateral"),
     ("2e16 20 80 20 80 40 20 40 cup 0", "value beyond"),
 ]

@@ -225,3 +225,46 @@ def test_a_cvat_z_order_beyond_int64_or_not_whole_is_one_line_with_its_line(tmp_
     code, out = run_cli("convert", root, tmp_path / "o", "--to", "cornell", "--strict", "-v")
     assert code == 1 and "annotations.xml:17: <box> z_order" in out and "Traceback" not in out
     assert not (tmp_path / "o").exists()
+
+
+# -- DOTA difficult ------------------------------------------------------------------------------
+def _dota(root: Path, *lines: str) -> Path:
+    write_png(root / "images/P0001.png", 100, 60)
+    f = root / "labelTxt/P0001.txt"
+    f.parent.mkdir(parents=True)
+    f.write_text("imagesource:GoogleEarth\ngsd:0.5\n" + "".join(f"{ln}\n" for ln in lines))
+    return root
+
+
+def test_dota_difficult_values_other_than_0_and_1_are_kept_with_their_value(tmp_path):
+    """DOTA_devkit (dota_utils.parse_dota_poly) keeps the tenth value as its text, mmrotate
+    (datasets/dota.py) reads it with ``int()`` and ignores an object only above diff_thr
+    (100): both keep ``2``. graspdata keeps every object, flags it difficult (not 0), and
+    writes the value back as read."""
+    quad = "20 20 80 20 80 40 20 40"
+    levels = ["2", "0", "1", "100", "101", "-1", "+3"]
+    root = _dota(tmp_path / "dota", *(f"{quad} cup {v}" for v in levels))
+    assert C.detect(root) == "dota"
+    ds = C.read(root)
+    (s,) = ds
+    assert len(s.grasps) == len(levels) and not ds.skips
+    assert s.grasps.data["difficulty"].tolist() == [int(v) for v in levels]  # mmrotate's int()
+    assert s.grasps.data["difficult"].tolist() == [int(v) != 0 for v in levels]
+    code, out = run_cli("convert", root, tmp_path / "back", "--to", "dota")
+    assert code == 0, out
+    rows = (tmp_path / "back/labelTxt/P0001.txt").read_text().splitlines()[2:]
+    assert [r.split()[-1] for r in rows] == [str(int(v)) for v in levels]
+    code, out = run_cli("convert", root, tmp_path / "xml", "--to", "labelimg2")
+    assert code == 0, out
+    assert (tmp_path / "xml/P0001.xml").read_text().count("<difficult>1</difficult>") == 6
+
+
+@pytest.mark.parametrize("value", ["9" * 30, "9" * 5000, "x", "0.5"])
+def test_a_dota_difficult_that_is_no_whole_int64_is_a_skipped_line(tmp_path, value):
+    quad = "20 20 80 20 80 40 20 40"
+    root = _dota(tmp_path / "dota", f"{quad} cup 0", f"{quad} cup {value}")
+    ds = C.read(root)
+    assert [(k.line, "difficult must be a whole number" in k.reason) for k in ds.skips] == [
+        (4, True)
+    ]
+    assert len(ds.skips[0].reason) < 200 and len(ds.samples[0].grasps) == 1

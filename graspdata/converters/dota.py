@@ -2,9 +2,12 @@
 ``x1 y1 x2 y2 x3 y3 x4 y4 category difficult`` in pixels, after the optional header lines
 ``imagesource:<source>`` and ``gsd:<metres a pixel>``.
 
-Corners are kept in file order: p0→p1 is the opening. ``difficult`` (``0`` / ``1``; ``0``
-where a line has only 9 values, as DOTA_devkit reads it) is the ``difficult`` data column; the
-category is the grasp name. The header is kept in the sample's meta and written back.
+Corners are kept in file order: p0→p1 is the opening. ``difficult`` is a whole number
+(``0`` where a line has only 9 values, as DOTA_devkit reads it); every value is kept, as
+DOTA_devkit (``parse_dota_poly`` keeps the text) and mmrotate (``int()``, an object ignored
+only above ``diff_thr`` = 100) keep it: the ``difficult`` data column says it is not 0, the
+``difficulty`` column holds the value, written back as read. The category is the grasp name.
+The header is kept in the sample's meta and written back.
 
 The writer writes ``labelTxt/<id>.txt`` and the images in ``images/``; negatives are left out
 (counted) unless the writing option ``negative_class`` names a category for them; whitespace
@@ -38,7 +41,7 @@ HOLDS_DEPTH = False
 HOLDS_MASKS = False
 HOLDS_EMPTY = True  # a file with no object lines
 ANGLE_UNIT = None  # corners only
-DATA = ("difficult",)  # (N,) bool
+DATA = ("difficult", "difficulty")  # (N,) bool, (N,) int64
 LABELS, IMAGES = "labelTxt", "images"
 UNNAMED = "grasp"
 PLACES = 10  # decimals of a written pixel value
@@ -67,7 +70,7 @@ def _is_object(text: str) -> bool:
         len(toks) in (9, 10)
         and numbers(toks[:8]) is not None
         and numbers(toks[8:9]) is None
-        and (len(toks) == 9 or toks[9] in ("0", "1"))
+        and (len(toks) == 9 or isinstance(_difficulty(toks[9]), int))
     )
 
 
@@ -79,6 +82,18 @@ def sniff(path: Path) -> bool:
 
 
 # -- reading ------------------------------------------------------------------------------------
+def _difficulty(token: str) -> int | str:
+    """The difficult value of a token (a whole number within int64, as mmrotate's ``int()``
+    reads it), or why it is none."""
+    try:
+        v = int(token) if len(token) <= 20 else None
+    except ValueError:
+        v = None
+    if v is None or not -(2**63) <= v < 2**63:
+        return f"difficult must be a whole number within int64, not {token[:20]!r}"
+    return v
+
+
 def read_file(
     path: Path, root: Path | None = None, opts: ReadOptions | None = None
 ) -> tuple[list[Sample], list[Skip]]:
@@ -87,7 +102,7 @@ def read_file(
     root = path.parent if root is None else Path(root)
     opts = opts or ReadOptions()
     header: dict[str, str] = {}
-    rows: list[tuple[int, list[float], str, bool]] = []
+    rows: list[tuple[int, list[float], str, int]] = []
     skips: list[Skip] = []
     for n, body in numbered_lines(path):
         if m := HEADER.fullmatch(body):
@@ -96,25 +111,27 @@ def read_file(
         toks = body.split()
         why = None
         vals = numbers(toks[:8])
+        level = _difficulty(toks[9]) if len(toks) == 10 else 0
         if len(toks) not in (9, 10):
             why = f"{len(toks)} values, {COUNTS}"
         elif vals is None:
             why = f"non-numeric coordinate {first_non_number(toks[:8])}"
-        elif len(toks) == 10 and toks[9] not in ("0", "1"):
-            why = f"difficult must be 0 or 1, not {toks[9][:20]!r}"
-        if why is not None or vals is None:
+        elif isinstance(level, str):
+            why = level
+        if why is not None or vals is None or isinstance(level, str):
             skips.append(Skip(str(path), why or "", n))
             continue
-        rows.append((n, vals, toks[8], len(toks) == 10 and toks[9] == "1"))
+        rows.append((n, vals, toks[8], level))
     corners = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, 4, 2)
     why_bad = quad_problems(corners)
     bad = why_bad != ""
     skips += [Skip(str(path), str(why_bad[i]), rows[i][0]) for i in np.flatnonzero(bad)]
     keep = ~bad
+    level = np.array([r[3] for r in rows], dtype=np.int64)[keep]
     grasps = GraspSet.from_corners(
         corners[keep],
         name=np.array([r[2] for r in rows], dtype=object)[keep],
-        data={"difficult": np.array([r[3] for r in rows], dtype=bool)[keep]},
+        data={"difficult": level != 0, "difficulty": level},
     )
     image, img_skip = locate(path, root, opts, image_names(path.stem))
     meta: dict = {"dota_header": header} if header else {}
@@ -150,13 +167,15 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
         keep &= finite
         cats = [re.sub(r"\s+", "-", str(n).strip()) or UNNAMED for n in names[keep]]
         spaced += sum(c != str(n) for c, n in zip(cats, names[keep], strict=True))
-        diff = g.data.get("difficult")
-        flags = np.zeros(len(g), bool) if diff is None else np.asarray(diff).astype(bool)
+        flags = _levels(g)
         head = "".join(f"{k}:{v}\n" for k, v in s.meta.get("dota_header", {}).items())
         body = "".join(
-            f"{r} {c} {int(d)}\n"
+            f"{r} {c} {d}\n"
             for r, c, d in zip(
-                format_rows(g.corners[keep].reshape(-1, 8), PLACES), cats, flags[keep], strict=True
+                format_rows(g.corners[keep].reshape(-1, 8), PLACES),
+                cats,
+                flags[keep].tolist(),
+                strict=True,
             )
         )
         atomic_write_text(safe_join(out, f"{LABELS}/{s.id}.txt"), head + body)
@@ -172,3 +191,15 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
     if any(s.depth is not None or s.mask is not None for s in ds.samples):
         rep.notes.append("depth and mask images are not part of the DOTA layout")
     return rep
+
+
+def _levels(g: GraspSet) -> np.ndarray:
+    """The difficult value of each grasp: the ``difficulty`` column where the grasp is
+    ``difficult`` by both columns' account (a value read from DOTA), else 1 for ``difficult``
+    (what the XML formats read from ``<difficult>``), else 0."""
+    n = len(g)
+    diff = g.data.get("difficult")
+    flags = np.zeros(n, bool) if diff is None else np.asarray(diff).astype(bool)
+    level = g.data.get("difficulty")
+    raw = np.zeros(n, np.int64) if level is None else np.asarray(level, dtype=np.int64)
+    return np.where(flags, np.where(raw != 0, raw, 1), 0)
