@@ -2,11 +2,16 @@
 or encodes one. Colour images are RGB(A) in memory (albumentations' colour transforms and every
 drawing expect it) and written back in the file's own channel order; grey images and
 single-channel planes (depth, masks) are H×W; every read keeps the file's bit depth unless it
-says otherwise. A missing, unreadable or undecodable file is a DataError naming it, and
-OpenCV's own log lines are kept off stderr (the caller reports the error once)."""
+says otherwise. A JPEG's EXIF orientation is applied to every read, as OpenCV's ``imread``
+applies it and ultralytics trains on it: pixels are as displayed, the same size as
+:func:`graspdata.converters.imageinfo.image_size` reports (it is applied here, not left to
+OpenCV, whose flags differ in what they turn). A missing, unreadable or undecodable file is
+a DataError naming it, and OpenCV's own log lines are kept off stderr (the caller reports the
+error once)."""
 
 from __future__ import annotations
 
+import io
 import threading
 from pathlib import Path
 
@@ -28,6 +33,9 @@ DEPTH_EXTS = (".tiff", ".tif", ".png")
 #: is lossless.
 PNG_LEVEL = 1
 JPEG_QUALITY = 95
+#: Bytes of a JPEG searched for its EXIF orientation and frame header (APPn segments are at
+#: most 64 KiB each and come first).
+HEADER_BYTES = 1 << 20
 
 #: What each format keeps exactly: (dtypes, channel counts). OpenCV would silently saturate
 #: anything else to 8 bits or drop the alpha channel. TIFF keeps every dtype OpenCV writes.
@@ -86,18 +94,40 @@ def _decode(path: str | Path | None, what: str, flags: int | None = None) -> np.
         raise DataError(f"cannot read {what} file ({e.strerror})", path) from None
     arr = None
     if data.size:
+        flags = cv2.IMREAD_UNCHANGED if flags is None else flags | cv2.IMREAD_IGNORE_ORIENTATION
         with _quiet:
-            arr = cv2.imdecode(data, cv2.IMREAD_UNCHANGED if flags is None else flags)
+            arr = cv2.imdecode(data, flags)
     if arr is None:
         raise DataError(
             f"cannot read {what}: the file cannot be decoded (not an image, or truncated)", path
         )
+    if data[:2].tobytes() == b"\xff\xd8":
+        from .converters.imageinfo import header_of
+
+        hdr = header_of(io.BytesIO(data[:HEADER_BYTES].tobytes()))
+        arr = oriented(arr, hdr.orientation if hdr is not None else 1)
     return arr
+
+
+def oriented(arr: np.ndarray, orientation: int) -> np.ndarray:
+    """The stored pixels ``arr`` (H×W or H×W×C) as displayed under an EXIF ``orientation``
+    (1 as stored, 2 mirrored, 3 turned 180°, 4 flipped, 5 transposed, 6 turned 90°
+    clockwise, 7 transversed, 8 turned 90° counter-clockwise): a contiguous copy where it
+    changes anything."""
+    if orientation in (5, 6, 7, 8):
+        arr = arr.swapaxes(0, 1)  # 5 is this transpose; 6, 7, 8 are it followed by 2, 3, 4
+        orientation -= 4
+    if orientation in (2, 3):
+        arr = arr[:, ::-1]
+    if orientation in (3, 4):
+        arr = arr[::-1]
+    return np.ascontiguousarray(arr)
 
 
 def read_image(path: str | Path | None, what: str = "image") -> np.ndarray:
     """H×W×3 RGB, H×W×4 RGBA or H×W grey, in the file's bit depth (uint8, uint16, float32
-    TIFF, ...); pixels as stored (no EXIF rotation). ``what`` names the file in errors."""
+    TIFF, ...); a JPEG as displayed (its EXIF orientation applied). ``what`` names the file
+    in errors."""
     import cv2
 
     img = _decode(path, what)
@@ -112,10 +142,10 @@ def read_image(path: str | Path | None, what: str = "image") -> np.ndarray:
 
 def read_rgb8(path: str | Path | None, what: str = "image") -> np.ndarray:
     """H×W×3 uint8 RGB whatever the file holds (OpenCV's conversion: grey repeated, alpha
-    dropped, 16-bit scaled to 8); pixels as stored (no EXIF rotation)."""
+    dropped, 16-bit scaled to 8); a JPEG as displayed (its EXIF orientation applied)."""
     import cv2
 
-    img = _decode(path, what, cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
+    img = _decode(path, what, cv2.IMREAD_COLOR)
     return np.ascontiguousarray(img[..., ::-1])
 
 

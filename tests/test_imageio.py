@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import graspdata
+from graspdata.converters.imageinfo import image_size, read_header
 from graspdata.errors import DataError
 from graspdata.imageio import (
     DEPTH_EXTS,
@@ -261,12 +262,20 @@ def _jpeg_with_exif_orientation(arr: np.ndarray, orientation: int) -> bytes:
     return jpg[:2] + b"\xff\xe1" + struct.pack(">H", len(body) + 2) + body + jpg[2:]
 
 
-def test_pixels_are_read_as_stored_whatever_the_exif_orientation(tmp_path):
-    arr = colour(np.uint8, 3)  # 24×32: a 90° turn would make it 32×24
+@pytest.mark.parametrize("orientation", range(1, 9))
+def test_pixels_are_read_as_displayed_under_every_exif_orientation(tmp_path, orientation):
+    """OpenCV's imread (IMREAD_COLOR applies the EXIF orientation) is the expectation: the same
+    decoder, so the very same pixels, for read_rgb8 and read_image alike; the header size is
+    the displayed one (width and height swapped for 5-8)."""
+    arr = colour(np.uint8, 3)  # 24×32: a quarter turn makes it 32×24
     path = tmp_path / "turned.jpg"
-    path.write_bytes(_jpeg_with_exif_orientation(arr, 6))
-    assert cv2.imread(str(path), cv2.IMREAD_COLOR).shape == (32, 24, 3)  # the tag is seen
-    assert read_rgb8(path).shape == read_image(path).shape == (24, 32, 3)
+    path.write_bytes(_jpeg_with_exif_orientation(arr, orientation))
+    shown = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1]
+    assert shown.shape == ((32, 24, 3) if orientation >= 5 else (24, 32, 3))
+    np.testing.assert_array_equal(read_rgb8(path), shown)
+    np.testing.assert_array_equal(read_image(path), shown)
+    assert image_size(path) == (shown.shape[1], shown.shape[0])
+    assert read_header(path).orientation == orientation
 
 
 def test_extension_lists():

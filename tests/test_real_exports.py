@@ -268,3 +268,92 @@ def test_a_dota_difficult_that_is_no_whole_int64_is_a_skipped_line(tmp_path, val
         (4, True)
     ]
     assert len(ds.skips[0].reason) < 200 and len(ds.samples[0].grasps) == 1
+
+
+# -- EXIF orientation: sizes and pixels as displayed --------------------------------------------
+STORED = (64, 32)  # (width, height) of the stored pixels; orientation 6 shows them 32 × 64
+SHOWN = (32, 64)
+
+
+def _turned_jpeg(path: Path, orientation: int = 6, order: str = ">") -> Path:
+    """A JPEG (OpenCV's encoder) with an APP1 Exif segment written by hand holding one IFD0
+    entry, Orientation (0x0112, SHORT); ``order`` ``>`` writes it big-endian ("MM", as many
+    cameras do), ``<`` little-endian ("II")."""
+    import struct
+
+    import cv2
+
+    img = np.zeros((STORED[1], STORED[0], 3), np.uint8)
+    img[:, : STORED[0] // 2] = (0, 0, 255)  # the left half red: a turn shows where it went
+    ok, buf = cv2.imencode(".jpg", img)
+    assert ok
+    jpg = buf.tobytes()
+    tiff = (b"MM" if order == ">" else b"II") + struct.pack(order + "HI", 42, 8)
+    tiff += struct.pack(order + "H", 1) + struct.pack(order + "HHIHH", 0x0112, 3, 1, orientation, 0)
+    tiff += struct.pack(order + "I", 0)
+    body = b"Exif\x00\x00" + tiff
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(jpg[:2] + b"\xff\xe1" + struct.pack(">H", len(body) + 2) + body + jpg[2:])
+    return path
+
+
+@pytest.mark.parametrize("order", [">", "<"])
+def test_yolo_fractions_scale_by_the_displayed_size_of_a_turned_jpeg(tmp_path, order):
+    """ultralytics/data/utils.py exif_size swaps width and height for orientation 6 (and
+    trains on cv2.imread's turned pixels): the fractions are of the displayed 32 × 64."""
+    root = tmp_path / "yolo"
+    _turned_jpeg(root / "images/train/a.jpg", 6, order)
+    (root / "labels/train").mkdir(parents=True)
+    (root / "labels/train/a.txt").write_text("0 0.25 0.25 0.75 0.25 0.75 0.5 0.25 0.5\n")
+    (root / "data.yaml").write_text("names: [grasp]\n")
+    (s,) = C.read(root)
+    assert s.size == SHOWN
+    frac = np.array([[0.25, 0.25], [0.75, 0.25], [0.75, 0.5], [0.25, 0.5]])
+    np.testing.assert_allclose(s.grasps.corners[0], frac * SHOWN)
+
+
+def _dota_on_turned_jpeg(root: Path) -> Path:
+    """A DOTA sample on the turned JPEG: one grasp at (8, 16)–(24, 32), inside 32 × 64 (it
+    would leave a 64 × 32 image)."""
+    _turned_jpeg(root / "images/a.jpg")
+    (root / "labelTxt").mkdir(parents=True)
+    (root / "labelTxt/a.txt").write_text("8 16 24 16 24 32 8 32 grasp 0\n")
+    return root
+
+
+def test_score_scales_label_only_predictions_by_the_displayed_size(tmp_path):
+    """score's image sizes (for a YOLO-OBB folder without images) come from the ground truth's
+    image header: the displayed size, so the prediction lands on the ground truth."""
+    import json
+
+    gt = _dota_on_turned_jpeg(tmp_path / "gt")
+    preds = tmp_path / "preds/labels"
+    preds.mkdir(parents=True)
+    (preds / "a.txt").write_text("0 0.25 0.25 0.75 0.25 0.75 0.5 0.25 0.5 0.9\n")
+    code, out = run_cli("score", preds, "--gt", gt, "--json")
+    assert code == 0, out
+    rep = json.loads(out[out.index("{") :])
+    assert [(r["image"], r["correct"]) for r in rep["per_image"]] == [("a", True)]
+
+
+def test_draw_and_augment_work_on_the_displayed_pixels(tmp_path):
+    """draw (viz.read_rgb8) and augment (imageio.read_image) see the pixels as OpenCV's imread
+    shows them: 32 wide, 64 tall, the red half on top after the quarter turn clockwise."""
+    import cv2
+
+    src = _dota_on_turned_jpeg(tmp_path / "src")
+    shown = cv2.imread(str(src / "images/a.jpg"), cv2.IMREAD_COLOR)
+    assert shown.shape[:2] == SHOWN[::-1] and shown[: SHOWN[1] // 2, :, 2].mean() > 200
+    code, out = run_cli("draw", src, "--out", tmp_path / "drawn")
+    assert code == 0, out
+    (drawn,) = [p for p in (tmp_path / "drawn").glob("*.png") if p.stem.startswith("a")]
+    pic = cv2.imread(str(drawn))  # the image, with a caption strip below it
+    assert pic.shape[1] == SHOWN[0] and pic.shape[0] >= SHOWN[1]
+    assert pic[:10, :, 2].mean() > 200 and pic[40:60, :, 2].mean() < 50  # red on top only
+    identity = ["--crop", "32x64", "--rotate", "0", "--translate", "0", "--scale", "1", "1"]
+    code, out = run_cli("augment", src, tmp_path / "aug", "--blur-p", "0", *identity)
+    assert code == 0, out  # a 32x64 crop: only the displayed image is that tall
+    (s,) = C.read(tmp_path / "aug")
+    np.testing.assert_allclose(s.grasps.corners[0], [[8, 16], [24, 16], [24, 32], [8, 32]])
+    img = cv2.imread(str(s.image), cv2.IMREAD_COLOR)
+    assert img.shape[:2] == SHOWN[::-1] and img[:10, :, 2].mean() > 200
