@@ -357,3 +357,18 @@ def test_draw_and_augment_work_on_the_displayed_pixels(tmp_path):
     np.testing.assert_allclose(s.grasps.corners[0], [[8, 16], [24, 16], [24, 32], [8, 32]])
     img = cv2.imread(str(s.image), cv2.IMREAD_COLOR)
     assert img.shape[:2] == SHOWN[::-1] and img[:10, :, 2].mean() > 200
+
+
+# -- GraspNet: a NaN score, as graspnetAPI's rect loaders take it ------------------------------
+def test_a_graspnet_nan_score_is_kept_as_no_score_as_rect_grasp_group_keeps_it(tmp_path):
+    """graspnetAPI/grasp.py RectGraspGroup(path) is ``np.load`` (every row kept);
+    graspnet.py loadGrasp(format='rect') keeps ``rect[:, 5] >= 1.1 - fric_coef_thresh`` (0.4
+    by default), false for NaN. graspdata reads as RectGraspGroup does (docs/graspnet.md)."""
+    cam = tmp_path / "g/scenes/scene_0000/kinect/rect"
+    cam.mkdir(parents=True)
+    rows = np.array([[10, 10, 20, 10, 4, 0.9, 1], [30, 30, 40, 30, 4, np.nan, 1]], np.float32)
+    np.save(cam / "0000.npy", rows)
+    (s,) = C.read(tmp_path / "g")
+    assert len(s.grasps) == len(np.load(cam / "0000.npy"))  # RectGraspGroup's rows
+    assert s.grasps.score[0] == pytest.approx(0.9) and np.isnan(s.grasps.score[1])
+    assert (rows[:, 5] >= 1.1 - 0.4).tolist() == [True, False]  # loadGrasp's mask drops it
