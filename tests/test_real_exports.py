@@ -5,6 +5,7 @@ files: each case is a hand-made file, checked against the rule of the tool's own
 from __future__ import annotations
 
 import shutil
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -279,8 +280,6 @@ def _turned_jpeg(path: Path, orientation: int = 6, order: str = ">") -> Path:
     """A JPEG (OpenCV's encoder) with an APP1 Exif segment written by hand holding one IFD0
     entry, Orientation (0x0112, SHORT); ``order`` ``>`` writes it big-endian ("MM", as many
     cameras do), ``<`` little-endian ("II")."""
-    import struct
-
     import cv2
 
     img = np.zeros((STORED[1], STORED[0], 3), np.uint8)
@@ -372,3 +371,41 @@ def test_a_graspnet_nan_score_is_kept_as_no_score_as_rect_grasp_group_keeps_it(t
     assert len(s.grasps) == len(np.load(cam / "0000.npy"))  # RectGraspGroup's rows
     assert s.grasps.score[0] == pytest.approx(0.9) and np.isnan(s.grasps.score[1])
     assert (rows[:, 5] >= 1.1 - 0.4).tolist() == [True, False]  # loadGrasp's mask drops it
+
+
+def _with_app1(path: Path, body: bytes) -> Path:
+    import cv2
+
+    ok, buf = cv2.imencode(".jpg", np.zeros((STORED[1], STORED[0], 3), np.uint8))
+    jpg = buf.tobytes()
+    path.write_bytes(jpg[:2] + b"\xff\xe1" + struct.pack(">H", len(body) + 2) + body + jpg[2:])
+    return path
+
+
+def _ifd(order: str, entries: int, entry: bytes = b"", offset: int = 8) -> bytes:
+    head = (b"MM" if order == ">" else b"II") + struct.pack(order + "HI", 42, offset)
+    return b"Exif\x00\x00" + head + struct.pack(order + "H", entries) + entry
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        _ifd(">", 1, offset=0xFFFFFFF0),  # IFD0 beyond the segment
+        _ifd(">", 65535),  # 65535 entries announced, none there
+        _ifd(">", 1, struct.pack(">HHIHH", 0x0112, 3, 1, 9, 0)),  # not 1-8
+        b"Exif\x00\x00XX*\x00\x00\x00\x00\x08",  # no byte order
+        b"http://ns.adobe.com/xap/1.0/\x00<x/>",  # an XMP APP1, not Exif
+    ],
+)
+def test_a_malformed_exif_segment_is_no_orientation(tmp_path, body):
+    """Nothing an APP1 segment holds raises or turns the image where OpenCV's imread does not
+    turn it: the stored size and pixels, as cv2.imread shows them."""
+    import cv2
+
+    from graspdata.converters.imageinfo import image_size
+    from graspdata.imageio import read_rgb8
+
+    path = _with_app1(tmp_path / "odd.jpg", body)
+    shown = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    assert shown.shape[:2] == STORED[::-1]
+    assert image_size(path) == STORED and read_rgb8(path).shape == shown.shape
