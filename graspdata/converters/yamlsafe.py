@@ -58,7 +58,8 @@ def load(path: Path | str) -> object:
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         line = None if mark is None else mark.line + 1
-        raise DataError(f"malformed YAML: {getattr(e, 'problem', None) or e}", path, line) from None
+        what = "YAML refused" if isinstance(e, _Refused) else "malformed YAML"
+        raise DataError(f"{what}: {getattr(e, 'problem', None) or e}", path, line) from None
     except (ValueError, OverflowError, RecursionError) as e:  # an int of > 4300 digits, ...
         raise DataError(f"YAML value not readable ({str(e)[:80]})", path) from None
     finally:
