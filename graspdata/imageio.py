@@ -33,8 +33,8 @@ DEPTH_EXTS = (".tiff", ".tif", ".png")
 #: is lossless.
 PNG_LEVEL = 1
 JPEG_QUALITY = 95
-#: Bytes of a JPEG searched for its EXIF orientation and frame header (APPn segments are at
-#: most 64 KiB each and come first).
+#: Bytes of a JPEG searched for its EXIF orientation and frame header in memory (APPn segments
+#: are at most 64 KiB each and come first); the file is read again where they lie beyond.
 HEADER_BYTES = 1 << 20
 
 #: What each format keeps exactly: (dtypes, channel counts). OpenCV would silently saturate
@@ -102,9 +102,9 @@ def _decode(path: str | Path | None, what: str, flags: int | None = None) -> np.
             f"cannot read {what}: the file cannot be decoded (not an image, or truncated)", path
         )
     if data[:2].tobytes() == b"\xff\xd8":
-        from .converters.imageinfo import header_of
+        from .converters.imageinfo import header_of, read_header
 
-        hdr = header_of(io.BytesIO(data[:HEADER_BYTES].tobytes()))
+        hdr = header_of(io.BytesIO(data[:HEADER_BYTES].tobytes())) or read_header(path)
         arr = oriented(arr, hdr.orientation if hdr is not None else 1)
     return arr
 

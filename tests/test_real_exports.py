@@ -409,3 +409,22 @@ def test_a_malformed_exif_segment_is_no_orientation(tmp_path, body):
     shown = cv2.imread(str(path), cv2.IMREAD_COLOR)
     assert shown.shape[:2] == STORED[::-1]
     assert image_size(path) == STORED and read_rgb8(path).shape == shown.shape
+
+
+def test_a_turned_jpeg_with_megabytes_of_metadata_before_its_frame_still_turns(tmp_path):
+    """Past imageio's in-memory header window (HEADER_BYTES) the header is read from the file:
+    pixels and header size still agree with cv2.imread."""
+    import cv2
+
+    from graspdata.converters.imageinfo import image_size
+    from graspdata.imageio import HEADER_BYTES, read_image
+
+    path = _turned_jpeg(tmp_path / "t.jpg")
+    data = path.read_bytes()
+    app1_end = 4 + struct.unpack(">H", data[4:6])[0]  # SOI, APP1 marker, then its length
+    pad = b"\xff\xe3" + struct.pack(">H", 65535) + b"\x00" * 65533  # an APP3 of junk
+    n = HEADER_BYTES // len(pad) + 2
+    path.write_bytes(data[:app1_end] + pad * n + data[app1_end:])
+    shown = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1]
+    assert shown.shape[:2] == SHOWN[::-1] and image_size(path) == SHOWN
+    np.testing.assert_array_equal(read_image(path), shown)
