@@ -428,3 +428,16 @@ def test_a_turned_jpeg_with_megabytes_of_metadata_before_its_frame_still_turns(t
     shown = cv2.imread(str(path), cv2.IMREAD_COLOR)[..., ::-1]
     assert shown.shape[:2] == SHOWN[::-1] and image_size(path) == SHOWN
     np.testing.assert_array_equal(read_image(path), shown)
+
+
+def test_a_cvat_subset_that_names_other_folders_becomes_one_harmless_folder(tmp_path):
+    """A subset is a folder of output paths once it qualifies an id: its slashes become ``_``
+    and a bare ``..`` qualifies nothing, so no id climbs out of the output folder."""
+    root = _project_export(tmp_path / "export")
+    xml = root / "annotations.xml"
+    xml.write_text(xml.read_text().replace('subset="Train"', 'subset="../../etc"'))
+    ids = sorted(s.id for s in C.read(root))
+    assert ids == [".._.._etc/a", "Validation/a", "b"]
+    code, out = run_cli("convert", root, tmp_path / "c", "--to", "cvat", "--images", "none")
+    assert code == 0, out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c", "export"]
