@@ -112,13 +112,21 @@ def safe_join(root: Path, relative: str | os.PathLike) -> Path:
     return Path(root, *PurePosixPath(output_key(relative)).parts)
 
 
-def check_src_dst(src: Path, dst: Path) -> None:
-    """DST may not be SRC, inside SRC, or contain SRC (inputs are never touched)."""
-    s, d = Path(src).resolve(), Path(dst).resolve()
-    if d == s or s in d.parents:
-        raise UsageError(f"output {dst} is {'the input' if d == s else 'inside the input'} {src}")
-    if d in s.parents:
-        raise UsageError(f"output {dst} contains the input {src}")
+def check_not_input(out: Path | str, *inputs: Path | str | None, folder: bool = False) -> None:
+    """The one rule for every output path of every command: UsageError (naming both) when
+    ``out`` is one of ``inputs`` (also through a link), lies inside an input folder, or, for
+    a ``folder`` output (replaced whole), contains an input. None inputs are ignored."""
+    o = Path(out).resolve()
+    for given in inputs:
+        if given is None or str(given) in ("-", "<stdin>"):
+            continue
+        i = Path(given).resolve()
+        if o == i or (o.exists() and i.exists() and os.path.samefile(o, i)):
+            raise UsageError(f"output {out} is the input {given}")
+        if i in o.parents:
+            raise UsageError(f"output {out} is inside the input {given}")
+        if folder and o in i.parents:
+            raise UsageError(f"output {out} contains the input {given}")
 
 
 @contextlib.contextmanager

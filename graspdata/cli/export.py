@@ -30,6 +30,9 @@ def export(checkpoint: Path, onnx_out: Path, opset: int, overwrite: bool, as_jso
     (logits), off, size, angle at stride 4. The metadata (graspdata.*) states the input size,
     channels, mean/std, letterbox rule and decoding.
     """
+    from ..outputs import check_not_input
+
+    check_not_input(onnx_out, checkpoint)
     if onnx_out.exists() and not overwrite:
         raise UsageError(f"output {onnx_out} exists (use --overwrite to replace it)")
     from ..train.export import export_onnx

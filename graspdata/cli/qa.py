@@ -62,9 +62,12 @@ def stats(
     """Summarise DATA: samples, grasps per sample, positives / negatives, w, h and θ
     distributions (terminal histograms), how far quads are from rectangles, what the reader
     skipped."""
+    from ..outputs import check_not_input
     from ..qa import render_histogram
     from ..qa import stats as compute
 
+    if plot_dir is not None:
+        check_not_input(plot_dir, data, read_opts.images_dir)
     with progress_of("reading") as bar:
         ds = converters.read(data, src_fmt, read_opts, jobs, progress=bar)
     st = compute(ds)

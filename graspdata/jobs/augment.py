@@ -25,7 +25,7 @@ from ..augment.sample import Encoding, SampleResult, augment_sample
 from ..converters.base import ReadOptions, WriteOptions
 from ..dataset import Dataset, Sample
 from ..errors import Skip, UsageError
-from ..outputs import check_src_dst, staged_dir
+from ..outputs import check_not_input, staged_dir
 from . import Progress, as_paths
 from .convert import skip_dict
 
@@ -124,7 +124,7 @@ def _check_writer(fmt: str, encoding: Encoding) -> None:
 
 def augment(opts: AugmentOptions, progress: Progress = None) -> AugmentReport:
     """Read ``opts.src`` and write its augmented copies (:func:`augment_dataset`)."""
-    check_src_dst(opts.src, opts.dst)
+    check_not_input(opts.dst, opts.src, opts.read.images_dir, folder=True)
     start_workers_early(opts.jobs)
     ds = converters.read(opts.src, opts.src_fmt, opts.read, jobs=opts.jobs)
     return augment_dataset(

@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import converters
 from ..converters.base import ReadOptions, WriteOptions
 from ..errors import DataError, Skip
-from ..outputs import check_src_dst, staged_dir
+from ..outputs import check_not_input, staged_dir
 from . import Progress, as_paths
 
 
@@ -84,7 +84,7 @@ def convert(opts: ConvertOptions, progress: Progress = None) -> ConvertReport:
     """Read ``opts.src`` and write it as ``opts.dst_fmt`` into ``opts.dst``, atomically: on any
     error ``dst`` is left as it was. ``progress(done, total)``: annotation files read.
     Raises :class:`StrictFailure` when ``strict`` and a record is skipped."""
-    check_src_dst(opts.src, opts.dst)
+    check_not_input(opts.dst, opts.src, opts.write.split_csv, opts.read.images_dir, folder=True)
     src_fmt = opts.src_fmt or converters.detect(opts.src)
     ds = converters.read(opts.src, src_fmt, opts.read, jobs=opts.jobs, progress=progress)
     rep = ConvertReport(

@@ -88,11 +88,11 @@ def worst_first(report: scoring.ScoreReport) -> list[int]:
 def draw(opts: DrawOptions, progress: Progress = None) -> DrawReport:
     """Write OUT/<id>.png per sample (and contact_sheet.png), atomically."""
     from ..imageio import write_image
-    from ..outputs import check_src_dst, safe_join, staged_dir
+    from ..outputs import check_not_input, safe_join, staged_dir
     from ..schema import GraspSet
     from ..viz import PALETTES, Rule, contact_sheet, render, stack_band
 
-    check_src_dst(opts.data, opts.out)
+    check_not_input(opts.out, opts.data, opts.preds, opts.read.images_dir, folder=True)
     if opts.failures_only and opts.preds is None:
         raise UsageError("`failures_only` needs predictions to judge (`preds`)")
     if opts.palette not in PALETTES:

@@ -19,7 +19,7 @@ from .. import converters, htmlpage, plots, qa, scoring, viz
 from ..converters.base import ReadOptions
 from ..dataset import Dataset, Sample
 from ..errors import UsageError
-from ..outputs import atomic_write_text
+from ..outputs import atomic_write_text, check_not_input
 from ..schema import GraspSet
 from . import Progress, as_paths
 from .score import ScoreOptions
@@ -90,6 +90,8 @@ def report(
     job's warnings."""
     if opts.out.is_dir():
         raise UsageError(f"`out` {opts.out} is a folder")
+    preds = None if opts.score is None else opts.score.preds
+    check_not_input(opts.out, opts.data, preds, opts.read.images_dir)
     ds = converters.read(opts.data, opts.src_fmt, opts.read, jobs=opts.jobs)
     st = qa.stats(ds)
     st["path"] = str(opts.data)

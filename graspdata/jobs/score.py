@@ -15,7 +15,7 @@ from ..converters.base import ReadOptions
 from ..converters.imageinfo import image_size
 from ..dataset import Dataset
 from ..errors import UsageError
-from ..outputs import atomic_write_text, check_parents
+from ..outputs import atomic_write_text, check_not_input, check_parents
 from . import Progress, as_paths
 
 
@@ -77,6 +77,7 @@ def score(
     if opts.per_image is not None and opts.per_image.is_dir():
         raise UsageError(f"`per_image` {opts.per_image} is a folder")
     if opts.per_image is not None:
+        check_not_input(opts.per_image, opts.preds, opts.gt, opts.read.images_dir)
         check_parents(opts.per_image)  # before the reading, not after it
     gt = gt_data
     if gt is None:
