@@ -298,7 +298,8 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
     order = list(opts.classes) if opts.classes is not None else sorted(set(classes))
     ids = {c: i for i, c in enumerate(order)}
     scored = 0
-    for s, split in zip(ds.samples, splits, strict=True):
+    stems = _stems(ds.samples, splits)
+    for s, split, stem in zip(ds.samples, splits, stems, strict=True):
         g, src = s.grasps, str(s.annotation or s.id)
         cls = _class_of(g, opts)
         keep = cls != ""
@@ -338,11 +339,11 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
             f"{ids[k]} {r}{t}\n"
             for k, r, t in zip(cls[keep].tolist(), format_rows(frac), tail, strict=True)
         ]
-        atomic_write_text(safe_join(out, f"{LABELS}/{split}/{s.id}.txt"), "".join(lines))
+        atomic_write_text(safe_join(out, f"{LABELS}/{split}/{stem}.txt"), "".join(lines))
         rep.files += 1
         rep.grasps += len(lines)
         if s.image is not None and opts.images != "none":
-            dst = safe_join(out, f"{IMAGES}/{split}/{s.id}{Path(s.image).suffix}")
+            dst = safe_join(out, f"{IMAGES}/{split}/{stem}{Path(s.image).suffix}")
             rep.images += int(place_file(Path(s.image), dst, opts.images))
     doc = _yaml_doc(sorted(set(splits)), order, rep)
     atomic_write_text(out / YAML, yaml.safe_dump(doc, sort_keys=False, allow_unicode=True))
@@ -355,6 +356,29 @@ def write(ds: Dataset, out: Path, opts: WriteOptions | None = None) -> WriteRepo
     if any(s.depth is not None or s.mask is not None for s in ds.samples):
         rep.notes.append("depth and mask images are not part of the YOLO-OBB layout")
     return rep
+
+
+def _stems(samples: list[Sample], splits: list[str]) -> list[str]:
+    """Each sample's name under ``labels/<split>/``: its id, less the ``labels/<split>/``
+    prefix that reading gives a stem found in two splits (so that what graspdata writes,
+    graspdata reads back with the same ids). DataError for two samples that would then
+    write one file."""
+    from ..outputs import output_key
+
+    stems: list[str] = []
+    seen: dict[str, Sample] = {}
+    for s, split in zip(samples, splits, strict=True):
+        read_in = s.meta.get("split")
+        prefix = f"{LABELS}/{read_in}/"
+        stem = s.id[len(prefix) :] if read_in and s.id.startswith(prefix) else s.id
+        first = seen.setdefault(output_key(f"{split}/{stem}"), s)
+        if first is not s:
+            raise DataError(
+                f"samples {first.id!r} and {s.id!r} would both be written as "
+                f"{LABELS}/{split}/{stem}.txt (give them different splits: `split_csv`)"
+            )
+        stems.append(stem)
+    return stems
 
 
 def _yaml_doc(splits: list[str], order: list[str], rep: WriteReport) -> dict:
