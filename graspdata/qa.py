@@ -518,6 +518,22 @@ def _wh_swapped(g: GraspSet, start: np.ndarray, n_samples: int) -> list[str | No
     return out
 
 
+def degrees_in_radians(raw: np.ndarray) -> str | None:
+    """What in angle values read as radians says they are degrees (one above 2π; or at
+    least two non-zero ones, all whole numbers), or None. The XML files' rule, which
+    ``score`` applies to prediction angles too."""
+    raw = np.asarray(raw, dtype=np.float64)
+    raw = raw[np.isfinite(raw)]
+    big = raw[np.abs(raw) > TWO_PI + 1e-6]
+    if big.size:
+        return f"angle {big[0]:g} is above 2π"
+    mag = np.abs(raw)
+    nz = mag[(mag > 1e-6) & (mag < TWO_PI - 1e-6)]
+    if nz.size >= 2 and np.all(np.abs(nz - np.round(nz)) < 1e-6):
+        return f"every angle is a whole number ({', '.join(f'{v:g}' for v in np.round(nz[:5]))})"
+    return None
+
+
 def _angle_units(s: Sample, unit: str, fmt: str) -> tuple[str, str] | None:
     """Angle values of an XML file that suggest the other unit (raw value = the kept p0→p1
     direction, which is the file's angle mod 2π)."""
@@ -526,13 +542,11 @@ def _angle_units(s: Sample, unit: str, fmt: str) -> tuple[str, str] | None:
     raw = s.grasps.direction
     raw = raw[np.isfinite(raw)]
     if unit == "rad":
-        nz = raw[(raw > 1e-6) & (raw < TWO_PI - 1e-6)]
-        if nz.size >= 2 and np.all(np.abs(nz - np.round(nz)) < 1e-6):
-            vals = ", ".join(f"{v:g}" for v in np.round(nz[:5]))
+        seen = degrees_in_radians(raw)
+        if seen is not None:
             return (
                 "degrees-in-radians",
-                f"every angle is a whole number ({vals}): degrees in a radians file? (read it "
-                "with `angle_unit='deg'`)",
+                f"{seen}: degrees in a radians file? (read it with `angle_unit='deg'`)",
             )
     else:
         deg = np.rad2deg(raw)

@@ -34,7 +34,7 @@ def test_convert_reports_counts_and_skips(tmp_path):
     )
     assert rep["skips"][0]["line"] == 5 and "pcd0100cpos.txt" in rep["skips"][0]["file"]
     text = run("convert", src, tmp_path / "out2", "--to", "csv", "--images", "none")
-    assert "skipped         1" in text.output and "pcd0100cpos.txt:5" in text.output
+    assert "grasps skipped  1" in text.output and "pcd0100cpos.txt:5" in text.output
 
 
 def test_strict_turns_a_skip_into_failure_and_writes_nothing(tmp_path):

@@ -149,7 +149,9 @@ def test_copy_without_an_image_is_a_counted_skip(tmp_path):
     png(src / "pcd0101r.png")
     r = run("convert", src, tmp_path / "out", "--to", "csv", "--json")
     rep = json.loads(r.output)
-    assert r.exit_code == 0 and rep["images_written"] == 1 and rep["skipped"] == 1
+    # a missing image loses no grasp: counted as a file left out, not a skipped grasp
+    assert r.exit_code == 0 and rep["images_written"] == 1 and rep["grasps_written"] == 2
+    assert (rep["skipped"], rep["files_left_out"]) == (0, 1)
     (skip,) = rep["skips"]
     assert "pcd0100" in skip["reason"] and "no image" in skip["reason"]
     assert skip["file"].endswith("pcd0100cpos.txt")
@@ -190,7 +192,7 @@ def test_csv_images_outside_are_counted_skips(hostile):
     assert got["abs"] is None and got["dotdot"] is None and got["symlink_out"] is None
     assert got["symlink_in"] == ds_dir / "img" / "good.png"
     assert got["plain"] == ds_dir / "img" / "ok.png"
-    assert len(ds.skips) == 3 and ds.n_skipped == 3
+    assert len(ds.skips) == 3 and ds.n_skipped == 0  # images left out, no grasp lost
     for skip, name in zip(ds.skips, ["abs", "dotdot", "symlink_out"], strict=True):
         assert_outside_skip(skip, secret)
         assert repr(name) in skip.reason
@@ -203,7 +205,7 @@ def test_convert_copy_never_copies_a_file_from_outside(hostile, tmp_path):
     out = tmp_path / "out"
     r = run("convert", ds_dir, out, "--to", "csv", "--images", "copy")
     assert r.exit_code == 0, r.output
-    assert "images written  2" in r.output and "skipped         3" in r.output
+    assert "images written  2" in r.output and "files left out  3" in r.output
     assert "--allow-outside-images" in r.output  # the CLI's hint
     assert not any(b"SECRET-BYTES" in b for b in tree_bytes(out))
     r = run("convert", ds_dir, tmp_path / "strict", "--to", "csv", "--strict")

@@ -17,6 +17,7 @@ from typing import Any
 import click
 
 from ..errors import GraspdataError, Interrupted, UsageError, from_os_error
+from ..jobs import loss_reasons, reason_key
 from .progress import Bar, wanted
 
 EXIT_OK, EXIT_DATA, EXIT_USAGE = 0, 1, 2
@@ -68,7 +69,7 @@ def handle_errors(fn: Callable) -> Callable:
                 signum = getattr(e, "signum", signal.SIGINT)
                 click.echo(f"error: interrupted ({signal.Signals(signum).name})", err=True)
                 sys.exit(128 + signum)
-        click.echo(f"error: {flag_text(str(err))}", err=True)
+        click.echo(f"error: {printable(flag_text(str(err)))}", err=True)
         sys.exit(EXIT_USAGE if isinstance(err, UsageError) else EXIT_DATA)
 
     return wrapper
@@ -155,10 +156,10 @@ def verbosity() -> int:
 
 
 def say(message: str, level: int = 0) -> None:
-    """``message`` on stderr when the verbosity is at least ``level`` (0: not with -q; 1:
-    only with -v)."""
+    """``message`` (:func:`flag_text`, :func:`printable`) on stderr when the verbosity is at
+    least ``level`` (0: not with -q; 1: only with -v)."""
     if verbosity() >= level:
-        click.echo(message, err=True)
+        click.echo(printable(flag_text(message)), err=True)
 
 
 @contextlib.contextmanager
@@ -173,23 +174,48 @@ def progress_of(label: str, transient: bool = False) -> Iterator[Bar]:
 
 
 def skip_lines(skips, verbose: bool | None = None, examples: int = 2) -> list[str]:
-    """Skipped records, one line per reason (records, grasps, the first ``examples`` files);
-    every record, one a line, when ``verbose`` (default: -v given)."""
+    """Skipped records, one line per reason (records, grasps lost, the first ``examples``
+    files), reasons that differ only in a name, path or number counted as one; every
+    record, one a line, when ``verbose`` (default: -v given). Names are :func:`printable`."""
     if verbose is None:
         verbose = verbosity() > 0
     if verbose:
-        return [f"  {s}" + (f" ({s.count} grasps)" if s.count != 1 else "") for s in skips]
+        return [
+            f"  {printable(flag_text(str(s)))}" + (f" ({s.count} grasps)" if s.count != 1 else "")
+            for s in skips
+        ]
     by: dict[str, list] = {}
     for s in skips:
-        by.setdefault(s.reason, []).append(s)
+        by.setdefault(reason_key(s.reason), []).append(s)
     lines = []
-    for reason, group in sorted(by.items(), key=lambda kv: -len(kv[1])):
+    for group in sorted(by.values(), key=lambda g: -len(g)):
         grasps = sum(s.count for s in group)
         where = [s.file if s.line is None else f"{s.file}:{s.line}" for s in group]
         seen = list(dict.fromkeys(where))
         eg = ", ".join(seen[:examples]) + (", ..." if len(seen) > examples else "")
-        lines.append(f"  {len(group):5d} record(s), {grasps} grasp(s): {reason} (e.g. {eg})")
+        alike = all(s.reason == group[0].reason for s in group)
+        reason = group[0].reason + ("" if alike else " (the first of these)")
+        line = f"{len(group):5d} record(s), {grasps} grasp(s): {flag_text(reason)} (e.g. {eg})"
+        lines.append("  " + printable(line))
     return lines
+
+
+def loss_line(read: int, lost: int, skips) -> str | None:
+    """The one warning line ``-q`` still prints when grasps were left out ("145 of 378
+    grasps not written: negative grasps, ..."): the reasons that lost most grasps first."""
+    if lost <= 0:
+        return None
+    top = [flag_text(r) for r, _ in loss_reasons(skips)]
+    why = "; ".join(top[:2]) + ("; ..." if len(top) > 2 else "")
+    return printable(f"warning: {lost} of {read} grasps not written: {why}")
+
+
+def printable(text: str) -> str:
+    """``text`` with line breaks and other control characters escaped (``\\n``, ``\\x1b``),
+    so that no file name or id in a message can forge a line of output."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def echo_json(obj: Any) -> None:
@@ -213,6 +239,7 @@ strict_option = click.option(
 #: Library messages name the option that gets past them as a keyword in backticks
 #: (`overwrite=True`, `angle_unit='deg'`, `object_regex`); the CLI shows its flag instead.
 FLAGS = {
+    "allow_outside_images": "--allow-outside-images",
     "angle_unit": "--angle-unit",
     "backbone_weights": "--backbone-weights",
     "classes": "--classes",
@@ -223,6 +250,7 @@ FLAGS = {
     "fold": "--fold",
     "folds": "--folds",
     "ignore_unknown": "--ignore-unknown",
+    "images_dir": "--images-dir",
     "intrinsics": "--intrinsics",
     "lr": "--lr",
     "negative_class": "--negative-class",

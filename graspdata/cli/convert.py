@@ -7,12 +7,15 @@ from pathlib import Path
 import click
 
 from .. import converters
+from ..errors import UsageError
 from .common import (
     echo_json,
     handle_errors,
     jobs_option,
     json_option,
+    loss_line,
     outside_hint,
+    printable,
     progress_of,
     read_options,
     say,
@@ -22,6 +25,18 @@ from .common import (
 )
 
 _FORMATS = click.Choice(list(converters.FORMATS))
+#: The flag of each writing option (jobs.convert.WRITE_OPTION_FORMATS).
+_WRITE_FLAGS = {
+    "cornell_style": "--cornell-style",
+    "naming": "--naming",
+    "angle_unit": "--out-angle-unit",
+    "opening_edge": "--out-opening-edge",
+    "classes": "--classes",
+    "negative_class": "--negative-class",
+    "split_fraction": "--split-fraction",
+    "split_seed": "--seed",
+    "split_csv": "--splits",
+}
 
 
 @click.command()
@@ -139,7 +154,13 @@ def convert(
 
     Example: graspdata convert labels/ cornell_out/ --to cornell --naming cornell
     """
-    from ..jobs.convert import ConvertOptions, StrictFailure, convert
+    from ..jobs.convert import (
+        ConvertOptions,
+        StrictFailure,
+        convert,
+        unused_message,
+        unused_options,
+    )
 
     wopts = converters.WriteOptions(
         images=images,
@@ -153,6 +174,9 @@ def convert(
         split_seed=seed,
         split_csv=split_csv,
     )
+    unused = unused_options(dst_fmt, wopts)
+    if unused:
+        raise UsageError(unused_message(dst_fmt, {n: _WRITE_FLAGS[n] for n in unused}))
     opts = ConvertOptions(
         src=src,
         dst=dst,
@@ -178,16 +202,25 @@ def _report(rep, as_json: bool) -> None:
     if as_json:
         echo_json(out)
         return
-    result = f"wrote {rep.dst}" if rep.written else "nothing written"
-    if verbosity() < 0:
-        click.echo(result)
+    result = printable(f"wrote {rep.dst}" if rep.written else "nothing written")
+    lost = loss_line(rep.grasps_written + rep.skipped, rep.skipped, rep.skips)
+    if verbosity() < 0:  # the result, and one warning line when grasps were left out
+        if rep.written:
+            if lost:
+                click.echo(lost, err=True)
+            click.echo(result)
         return
-    click.echo(f"graspdata convert: {rep.src} ({rep.from_format}) -> {rep.dst} ({rep.to_format})")
+    click.echo(
+        printable(
+            f"graspdata convert: {rep.src} ({rep.from_format}) -> {rep.dst} ({rep.to_format})"
+        )
+    )
     for key, label in [
         ("samples", "samples"),
         ("grasps_read", "grasps read"),
         ("grasps_written", "grasps written"),
-        ("skipped", "skipped"),
+        ("skipped", "grasps skipped"),
+        ("files_left_out", "files left out"),
         ("files_written", "files written"),
         ("images_written", "images written"),
     ]:
@@ -200,4 +233,6 @@ def _report(rep, as_json: bool) -> None:
             click.echo(hint)
     for note in rep.notes:
         say(f"note: {note}")
+    if lost and rep.written:
+        click.echo(lost, err=True)
     click.echo(result)

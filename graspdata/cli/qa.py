@@ -18,6 +18,7 @@ from .common import (
     jobs_option,
     json_option,
     outside_hint,
+    printable,
     progress_of,
     read_options,
     say,
@@ -86,10 +87,10 @@ def stats(
         f"negative {st['negatives']}"
     )
     if verbosity() < 0:
-        click.echo(f"{data} ({st['format']}): {counts}")
+        click.echo(printable(f"{data} ({st['format']}): {counts}"))
         return
     lines = [
-        f"{data} ({st['format']})",
+        printable(f"{data} ({st['format']})"),
         f"  {counts}",
         f"  grasps per sample: min {per['min']}  median {per['median']:g}  max {per['max']}"
         f"  (samples without grasps: {st['samples_without_grasps']})",
@@ -123,6 +124,9 @@ def stats(
     lines.append("")
     lines.append(f"skipped by the reader: {sk['records']} record(s), {sk['grasps']} grasp(s)")
     lines.extend(skip_lines(ds.skips))
+    hint = outside_hint(ds.skips)
+    if hint:
+        lines.append(hint)
     click.echo("\n".join(lines))
 
 
@@ -184,12 +188,12 @@ def validate(
     else:
         for p in problems:
             if p.level == ERROR or verbosity() >= 0:
-                click.echo(flag_text(str(p)))
+                click.echo(printable(flag_text(str(p))))
         hint = outside_hint(ds.skips)
         if hint:
             say(hint)
         click.echo(
-            f"{data} ({ds.format}): {len(ds)} samples, {counts[ERROR]} error(s), "
+            printable(f"{data} ({ds.format}): ") + f"{len(ds)} samples, {counts[ERROR]} error(s), "
             f"{counts[WARNING]} warning(s)",
             err=bool(problems),
         )

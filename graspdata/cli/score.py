@@ -16,6 +16,7 @@ from .common import (
     jobs_option,
     json_option,
     pred_options,
+    printable,
     progress_of,
     read_options,
     rule_options,
@@ -161,4 +162,4 @@ def format_report(report: scoring.ScoreReport, s: dict) -> str:
             "cannot be correct):",
             "  " + ", ".join(report.no_positive),
         ]
-    return "\n".join(lines)
+    return "\n".join(printable(line) for line in lines)

@@ -210,10 +210,9 @@ def pick(
     real = os.path.realpath(outside)
     really = "" if real == str(outside) else f" (really {real})"
     reason = (
-        f"{what} {outside}{really} is {OUTSIDE} {where}: left out "
-        "(the reading option allow_outside_images reads it)"
+        f"{what} {outside}{really} is {OUTSIDE} {where}: left out (`allow_outside_images` reads it)"
     )
-    return None, Skip(str(annotation), reason)
+    return None, Skip(str(annotation), reason, count=0)  # an image, not a grasp, is lost
 
 
 def locate(
@@ -291,7 +290,9 @@ def unplaced(ds: Dataset, mode: str) -> tuple[Dataset, list[Skip]]:
             pass  # counted when read
         elif s.image is None or not os.path.isfile(s.image):
             why = "no image file found" if s.image is None else f"image {s.image} does not exist"
-            skips.append(Skip(str(s.annotation or s.id), f"sample {s.id!r}: {why}, none {done}"))
+            skips.append(
+                Skip(str(s.annotation or s.id), f"sample {s.id!r}: {why}, none {done}", count=0)
+            )
             s = replace(s, image=None)
         samples.append(s)
     return (replace(ds, samples=samples) if skips else ds), skips
@@ -311,8 +312,9 @@ def place_file(src: Path, dst: Path, mode: str) -> bool:
     if mode not in IMAGE_MODES:
         raise ValueError(f"unknown image mode {mode!r}")
     try:
-        if mode == "link":
-            os.symlink(src.resolve(), dst)
+        if mode == "link":  # relative: the output moves with its source (a file it reads
+            # through the link must still lie in a folder the reader allows: docs/images.md)
+            os.symlink(os.path.relpath(src.resolve(), dst.parent.resolve()), dst)
         elif mode == "hardlink" and _hard_link(src, dst):
             pass
         else:

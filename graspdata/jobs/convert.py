@@ -2,14 +2,50 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from .. import converters
 from ..converters.base import ReadOptions, WriteOptions
-from ..errors import DataError, Skip
+from ..errors import DataError, Skip, UsageError
 from ..outputs import check_not_input, staged_dir
-from . import Progress, as_paths
+from . import Progress, as_paths, loss_reasons
+
+#: The writing options that do something, and the formats they do it for (the others use
+#: none but ``images``): any other given is a usage error, not silently ignored.
+WRITE_OPTION_FORMATS = {
+    "cornell_style": ("cornell",),
+    "naming": ("cornell",),
+    "angle_unit": ("labelimg2", "rolabelimg"),
+    "opening_edge": ("labelimg2", "rolabelimg", "cvat"),
+    "classes": ("yolo-obb",),
+    "negative_class": ("yolo-obb", "dota"),
+    "split_fraction": ("yolo-obb",),
+    "split_seed": ("yolo-obb",),
+    "split_csv": ("yolo-obb",),
+}
+
+
+def unused_message(fmt: str, names: dict[str, str]) -> str:
+    """The usage error for the options ``names`` (name → how the caller spells it)."""
+    where = {shown: ", ".join(WRITE_OPTION_FORMATS[n]) for n, shown in names.items()}
+    if len(where) == 1:
+        ((shown, formats),) = where.items()
+        return f"{shown} does nothing when writing {fmt} (it applies to {formats})"
+    told = "; ".join(f"{shown} applies to {formats}" for shown, formats in where.items())
+    return f"{', '.join(where)} do nothing when writing {fmt} ({told})"
+
+
+def unused_options(fmt: str, opts: WriteOptions) -> list[str]:
+    """The writing options in ``opts`` set (not their default) that do nothing for ``fmt``."""
+    default = WriteOptions()
+    return [
+        f.name
+        for f in fields(WriteOptions)
+        if f.name in WRITE_OPTION_FORMATS
+        and fmt not in WRITE_OPTION_FORMATS[f.name]
+        and getattr(opts, f.name) != getattr(default, f.name)
+    ]
 
 
 @dataclass(frozen=True)
@@ -48,7 +84,13 @@ class ConvertReport:
 
     @property
     def skipped(self) -> int:
+        """Grasps left out."""
         return sum(s.count for s in self.skips)
+
+    @property
+    def files_left_out(self) -> int:
+        """Records that lost no grasp: images missing or outside, files the walk left out."""
+        return sum(1 for s in self.skips if not s.count)
 
     def to_dict(self) -> dict:
         return {
@@ -60,6 +102,7 @@ class ConvertReport:
             "grasps_read": self.grasps_read,
             "grasps_written": self.grasps_written,
             "skipped": self.skipped,
+            "files_left_out": self.files_left_out,
             "files_written": self.files_written,
             "images_written": self.images_written,
             "skips": [skip_dict(s) for s in self.skips],
@@ -69,7 +112,8 @@ class ConvertReport:
 
 
 class StrictFailure(DataError):
-    """``strict`` and something was left out: nothing was written; ``report`` says what."""
+    """Nothing was written (``strict`` and something was left out, or not one grasp of the
+    input could be written); ``report`` says what."""
 
     def __init__(self, message: str, file, report: ConvertReport):
         super().__init__(message, file)
@@ -83,7 +127,12 @@ def skip_dict(s: Skip) -> dict:
 def convert(opts: ConvertOptions, progress: Progress = None) -> ConvertReport:
     """Read ``opts.src`` and write it as ``opts.dst_fmt`` into ``opts.dst``, atomically: on any
     error ``dst`` is left as it was. ``progress(done, total)``: annotation files read.
-    Raises :class:`StrictFailure` when ``strict`` and a record is skipped."""
+    Raises :class:`StrictFailure` when ``strict`` and a record is skipped, or when the input
+    has grasps and none could be written; UsageError for a writing option that does nothing
+    for ``dst_fmt`` (:data:`WRITE_OPTION_FORMATS`)."""
+    unused = unused_options(opts.dst_fmt, opts.write)
+    if unused:
+        raise UsageError(unused_message(opts.dst_fmt, {n: f"`{n}`" for n in unused}))
     check_not_input(opts.dst, opts.src, opts.write.split_csv, opts.read.images_dir, folder=True)
     src_fmt = opts.src_fmt or converters.detect(opts.src)
     ds = converters.read(opts.src, src_fmt, opts.read, jobs=opts.jobs, progress=progress)
@@ -97,10 +146,27 @@ def convert(opts: ConvertOptions, progress: Progress = None) -> ConvertReport:
         wrep = converters.write(ds, stage, opts.dst_fmt, opts.write)
         rep.skips += wrep.skips
         rep.notes = list(wrep.notes)
+        negatives = ds.n_grasps - sum(int(s.grasps.label.sum()) for s in ds.samples)
+        if opts.write.negative_class is not None and negatives:
+            rep.notes.append(
+                f"{negatives} negative grasp(s) written as class {opts.write.negative_class!r}: "
+                f"{opts.dst_fmt} has no negatives, so graspdata (and every other reader) reads "
+                "them back as positive grasps of that class"
+            )
         if opts.strict and wrep.skips:
             n = sum(s.count for s in wrep.skips)
             msg = f"{n} record(s) not written as {opts.dst_fmt} with `strict=True`; nothing written"
             raise StrictFailure(msg, opts.src, rep)
+        if ds.n_grasps and not wrep.grasps:
+            why = "; ".join(r for r, _ in loss_reasons(wrep.skips)[:2]) or "no reason given"
+            msg = f"none of the {ds.n_grasps} grasps could be written as {opts.dst_fmt}: {why}"
+            raise StrictFailure(msg + "; nothing written", opts.src, rep)
+    if opts.write.images == "link" and wrep.images:
+        rep.notes.append(
+            f"{wrep.images} image(s) linked to their files under {opts.src}: a reader follows "
+            f"links out of a dataset only into the folders it allows, so read {opts.dst} with "
+            f"`images_dir={opts.src}`"
+        )
     rep.grasps_written, rep.files_written, rep.images_written = wrep.grasps, wrep.files, wrep.images
     rep.written = True
     return rep

@@ -9,6 +9,9 @@ import math
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from .. import converters, predictions, scoring
 from ..converters.base import ReadOptions
@@ -101,7 +104,8 @@ def score(
             _with_sizes(opts.read, gt),
         )
     by_id, warns = predictions.match(pr, gt, opts.ignore_unknown)
-    for w in pr.warnings + warns:
+    degrees = _degrees_warning(opts, pr)
+    for w in pr.warnings + warns + ([degrees] if degrees else []):
         say(f"warning: {w}")
     report = scoring.score(
         {s.id: s.grasps for s in gt.samples},
@@ -144,6 +148,31 @@ def score(
         "per_image": report.rows(),
     }
     return ScoreReport(report, summary, by_id)
+
+
+def _degrees_warning(opts: ScoreOptions, pr: predictions.Predictions) -> str | None:
+    """A warning when the angles of a predictions JSON in a radians convention look like
+    degrees, by the rule ``validate`` applies to XML files
+    (:func:`graspdata.qa.degrees_in_radians`), on the values as the file holds them."""
+    from ..angles import CONVENTIONS
+    from ..converters.base import parse_json, read_json
+    from ..qa import degrees_in_radians
+
+    fmt = opts.pred_fmt or ("json" if opts.preds.suffix.lower() == ".json" else None)
+    if opts.preds_text is None and fmt != "json":
+        return None
+    if CONVENTIONS[pr.angle_convention].unit != "rad":
+        return None
+    text = opts.preds_text
+    doc: Any = read_json(opts.preds) if text is None else parse_json(text, opts.preds)
+    raw = [g["theta"] for item in doc["predictions"] for g in item["grasps"]]
+    seen = degrees_in_radians(np.asarray(raw, dtype=np.float64))
+    if seen is None:
+        return None
+    return (
+        f"{opts.preds}: {seen}, but angle_convention {pr.angle_convention!r} is in radians: "
+        'are the angles degrees? (name a degrees convention, e.g. "clock-deg", in the file)'
+    )
 
 
 def _with_sizes(ro: ReadOptions, gt: Dataset) -> ReadOptions:
