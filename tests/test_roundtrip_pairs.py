@@ -7,6 +7,8 @@ compared here (tests/test_roundtrip.py compares geometry)."""
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -132,3 +134,34 @@ def test_yolo_obb_stems_that_would_meet_in_one_split_are_refused(tmp_path):
         "labels/train/a.txt (give them different splits: --splits)"
     ]
     assert not (tmp_path / "out").exists()
+
+
+def test_images_link_output_is_read_by_graspdatas_own_commands(tmp_path, sample_data):
+    """The README's example: convert --images link, then stats finds every image."""
+    import os
+
+    from conftest import run
+
+    src = tmp_path / "sample_data" / "jacquard"
+    shutil.copytree(sample_data / "jacquard", src)
+    out = tmp_path / "csv_out"
+    r = run("convert", src, out, "--to", "csv", "--images", "link")
+    assert r.exit_code == 0, r.output
+    assert f"read {out} with --images-dir {src}" in r.stderr
+    links = sorted((out / "images").iterdir())
+    assert links and all(p.is_symlink() and not os.path.isabs(os.readlink(p)) for p in links)
+    n = len(C.read(src))
+    r = run("stats", out, "--images-dir", src, "--json")
+    assert r.exit_code == 0 and json.loads(r.output)["images"]["with_image"] == n
+    shutil.move(str(tmp_path / "sample_data"), str(tmp_path / "m" / "sample_data"))
+    shutil.move(str(out), str(tmp_path / "m" / "csv_out"))  # moved together: links still work
+    r = run(
+        "stats",
+        tmp_path / "m" / "csv_out",
+        "--images-dir",
+        tmp_path / "m" / "sample_data" / "jacquard",
+        "--json",
+    )
+    assert json.loads(r.output)["images"]["with_image"] == n
+    r = run("stats", tmp_path / "m" / "csv_out")  # without: each left out, said, with the hint
+    assert "0 grasp(s)" in r.output and "--images-dir DIR allows one more folder" in r.output
