@@ -8,11 +8,10 @@ The building blocks take plain values and return HTML strings; text is always es
 from __future__ import annotations
 
 import base64
+import hashlib
 import math
 from collections.abc import Iterable, Sequence
 from html import escape
-
-CSP = "default-src 'none'; img-src data:; style-src 'unsafe-inline'; script-src 'unsafe-inline'"
 
 CSS = """
 body{font:14px/1.4 system-ui,sans-serif;margin:0;color:#222;background:#fafafa}
@@ -96,12 +95,25 @@ JS = """
 """
 
 
+def csp() -> str:
+    """The page's Content-Security-Policy: no request of any kind; only its own inline script
+    runs (by its SHA-256, so an injected ``<script>`` or ``on...=`` attribute would not); no
+    form may be sent, no ``<base>`` may redirect links, no frame may load. A policy in a
+    ``<meta>`` cannot forbid being framed (``frame-ancestors`` works only as a header) nor
+    following a link (``navigate-to`` is implemented by no browser): docs/report.md."""
+    digest = base64.b64encode(hashlib.sha256(JS.encode("utf-8")).digest()).decode("ascii")
+    return (
+        "default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
+        f"script-src 'sha256-{digest}'; base-uri 'none'; form-action 'none'; frame-src 'none'"
+    )
+
+
 def page(title: str, nav: Sequence[tuple[str, str]], sections: Iterable[str]) -> str:
     """The whole document: ``nav`` (anchor id, label) links, then the sections."""
     links = "".join(f'<a href="#{escape(i)}">{escape(label)}</a>' for i, label in nav)
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f'<meta http-equiv="Content-Security-Policy" content="{CSP}">'
+        f'<meta http-equiv="Content-Security-Policy" content="{csp()}">'
         '<link rel="icon" href="data:,">'
         f"<title>{escape(title)}</title><style>{CSS}</style></head><body>"
         f"<header><h1>{escape(title)}</h1><nav>{links}</nav></header>"

@@ -195,6 +195,22 @@ def output_lock(dst: Path) -> Iterator[None]:
         os.close(fd)
 
 
+_TEMP_NAME = re.compile(r"\.(.+)\.[^./]+\.tmp")  # atomic_write_bytes's temporary file
+
+
+def final_name(name: object, stage: Path, dst: Path) -> object:
+    """``name`` (an OSError's file name) as it would be in ``dst`` once the staging folder
+    ``stage`` is renamed to it, so that a message names the output, not a staging path
+    (a temporary file by its final name); any other name unchanged."""
+    try:
+        rel = Path(os.path.abspath(os.fsdecode(name))).relative_to(os.path.abspath(stage))  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return name
+    if rel.name and (m := _TEMP_NAME.fullmatch(rel.name)):
+        rel = rel.with_name(m.group(1))
+    return str(Path(dst, rel))
+
+
 @contextlib.contextmanager
 def staged_dir(dst: Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield an empty staging folder beside ``dst``; on success it becomes ``dst``.
@@ -215,9 +231,11 @@ def staged_dir(dst: Path, overwrite: bool = False) -> Iterator[Path]:
         os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes it private; the output should not be
         try:
             yield stage
-        except BaseException:
+        except BaseException as e:
             with _signals_blocked():
                 shutil.rmtree(stage, ignore_errors=True)
+            if isinstance(e, OSError) and final_name(e.filename, stage, dst) != e.filename:
+                raise OSError(e.errno, e.strerror, final_name(e.filename, stage, dst)) from e
             raise
         with _signals_blocked():
             old = None

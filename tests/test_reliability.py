@@ -252,7 +252,9 @@ def test_a_failed_annotation_write_names_its_file(tmp_path, sample_data, fmt, su
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 1 and len(lines) == 1 and "File too large" in lines[0], r.stderr
     named = lines[0].removeprefix("error: ").split(":")[0]
-    assert named.endswith(suffix) and ".out.partial-" in named, lines[0]
+    # named as it would be in DST, not by its staging path (issue 22)
+    assert named.endswith(suffix) and ".partial-" not in named, lines[0]
+    assert named.startswith(f"{tmp_path / 'out'}{os.sep}"), lines[0]
     assert leftovers(tmp_path) == [] and not (tmp_path / "out").exists()
 
 

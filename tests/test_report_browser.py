@@ -168,3 +168,38 @@ def test_screenshot_is_not_blank(page, tmp_path):
     img = cv2.imread(str(shot))
     assert img.shape == (900, 1280, 3)
     assert img.std() > 20 and len(np.unique(img.reshape(-1, 3), axis=0)) > 1000
+
+
+def test_only_the_pages_own_script_runs(browser, made, tmp_path):
+    """The CSP (htmlpage.csp) lets the page's own inline script run (by its hash) and nothing
+    injected: a second inline script and an on... attribute are blocked, and so are a form
+    sent, a <base> and a frame."""
+    html = made["out"].read_text(encoding="utf-8")
+    bait = (
+        "<script>document.title='injected'</script>"
+        '<img src="data:," onerror="document.title=\'handler\'">'
+        '<base href="https://example.invalid/">'
+        '<iframe src="data:text/html,<p>x</p>"></iframe>'
+        '<form id="f" action="https://example.invalid/"><input name="q"></form>'
+    )
+    hostile = tmp_path / "hostile.html"
+    hostile.write_text(html.replace('<div id="lightbox">', bait + '<div id="lightbox">'))
+    pg = browser.new_page()
+    errors: list[str] = []
+    requests: list[str] = []
+    pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    pg.on("request", lambda r: requests.append(r.url))
+    pg.goto(hostile.as_uri())
+    pg.wait_for_load_state("load")
+    title = pg.title()
+    pg.fill("#gallery-filter", "pcd0003")  # the page's own script still runs
+    filtered = pg.inner_text("#gallery-shown")
+    pg.evaluate("document.getElementById('f').submit()")
+    pg.wait_for_timeout(300)
+    url = pg.url
+    pg.close()
+    assert title.startswith("graspdata report")  # neither injected script ran
+    assert filtered == "1"
+    assert any("Content Security Policy" in e for e in errors)
+    assert not [u for u in requests if "example.invalid" in u]  # no form sent, no base used
+    assert url == hostile.as_uri()

@@ -1027,7 +1027,8 @@ def test_degrees_on_one_line_name_the_angle_read(tmp_path, first):
     assert (e.value.file, e.value.line) == (str(p), 1)
     assert e.value.message.startswith("<angle> 270 is above 2π") and "degrees" in e.value.message
     r = CliRunner().invoke(main, ["convert", str(p), str(tmp_path / "o"), "--to", "csv"])
-    assert r.exit_code == 1 and r.output.strip().splitlines() == [f"error: {e.value}"]
+    shown = str(e.value).replace("`angle_unit='deg'`", "--angle-unit deg")  # the CLI's flag
+    assert r.exit_code == 1 and r.output.strip().splitlines() == [f"error: {shown}"]
 
 
 @pytest.mark.parametrize(

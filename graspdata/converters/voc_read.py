@@ -358,10 +358,12 @@ def _check_rows(arr, bb, lines, big_angles, deg: bool, path: Path, skips: list[S
         if not deg:
             big = finite & (np.abs(arr[:, 4]) > TWO_PI + ANGLE_EPS)
             if big.any():
-                text, line = big_angles[int(np.argmax(big))]
+                first = int(np.argmax(big))
+                text, line = big_angles[first]
+                bound = "above 2π" if arr[first, 4] > 0 else "below -2π"
                 raise DataError(
-                    f"<angle> {text[:40]} is above 2π radians: the file may hold "
-                    "degrees (read it with the angle unit deg)",
+                    f"<angle> {text[:40]} is {bound} radians: the file may hold "
+                    "degrees (read it with `angle_unit='deg'`)",
                     path,
                     line,
                 )

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import errno
+import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from .. import converters
 from ..converters.base import ReadOptions, WriteOptions
 from ..errors import DataError, Skip, UsageError
-from ..outputs import check_not_input, staged_dir
+from ..outputs import check_not_input, final_name, staged_dir
 from . import Progress, as_paths, loss_reasons
 
 #: The writing options that do something, and the formats they do it for (the others use
@@ -120,6 +122,25 @@ class StrictFailure(DataError):
         self.report = report
 
 
+def _too_long(e: OSError, ds, stage: Path, dst: Path) -> DataError | None:
+    """For a file name too long for the file system: a DataError naming the sample whose id
+    made it (and that name in ``dst``, not the staging folder); else None."""
+    if e.errno != errno.ENAMETOOLONG or e.filename is None:
+        return None
+    name = str(final_name(e.filename, stage, dst))
+    rel = os.path.relpath(name, dst)
+    hits = [s for s in ds.samples if s.id in rel]
+    if not hits:
+        return None
+    s = max(hits, key=lambda s: len(s.id))
+    shown = repr(s.id) if len(s.id) <= 60 else f"{s.id[:40]!r}... ({len(s.id)} characters)"
+    return DataError(
+        f"sample {shown}: its output file name ({len(os.path.basename(rel))} characters) "
+        "is too long for the file system",
+        s.annotation,
+    )
+
+
 def skip_dict(s: Skip) -> dict:
     return {"file": s.file, "line": s.line, "reason": s.reason, "count": s.count}
 
@@ -143,7 +164,13 @@ def convert(opts: ConvertOptions, progress: Progress = None) -> ConvertReport:
         msg = f"{ds.n_skipped} record(s) skipped with `strict=True`; nothing written"
         raise StrictFailure(msg, opts.src, rep)
     with staged_dir(opts.dst, overwrite=opts.overwrite) as stage:
-        wrep = converters.write(ds, stage, opts.dst_fmt, opts.write)
+        try:
+            wrep = converters.write(ds, stage, opts.dst_fmt, opts.write)
+        except OSError as e:
+            named = _too_long(e, ds, stage, opts.dst)
+            if named is None:
+                raise
+            raise named from e
         rep.skips += wrep.skips
         rep.notes = list(wrep.notes)
         negatives = ds.n_grasps - sum(int(s.grasps.label.sum()) for s in ds.samples)
