@@ -160,8 +160,8 @@ def test_score_warns_when_prediction_angles_look_like_degrees(tmp_path, cornell)
 
     assert warned(preds([45, 90])) == [
         f"warning: {tmp_path / 'p1.json'}: angle 45 is above 2π, but angle_convention 'image' "
-        'is in radians: are the angles degrees? (name a degrees convention, e.g. "clock-deg", '
-        "in the file)"
+        "is in radians: are the angles degrees? (name a degrees convention in the file: "
+        '"jacquard" is `image` in degrees)'
     ]
     (line,) = warned(preds([1, 3]))  # whole numbers below 2π: the XML rule's second half
     assert "every angle is a whole number (1, 3)" in line

@@ -171,7 +171,8 @@ def _degrees_warning(opts: ScoreOptions, pr: predictions.Predictions) -> str | N
         return None
     return (
         f"{opts.preds}: {seen}, but angle_convention {pr.angle_convention!r} is in radians: "
-        'are the angles degrees? (name a degrees convention, e.g. "clock-deg", in the file)'
+        "are the angles degrees? (name a degrees convention in the file: "
+        '"jacquard" is `image` in degrees)'
     )
 
 
