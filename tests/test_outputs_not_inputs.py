@@ -99,6 +99,13 @@ def test_augment_dst_inside_src(data):
     assert tree(data) == before
 
 
+def test_augment_preview_inside_src(data):
+    before = tree(data)
+    out = data / "preview.png"
+    refused(run("augment", data, out, "--preview", "1"), out, data, "is inside the input")
+    assert tree(data) == before
+
+
 def test_draw_out_that_contains_the_data(tmp_path, data):
     before = tree(data)
     r = run("draw", data, "--out", tmp_path, "--overwrite")

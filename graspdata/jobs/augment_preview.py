@@ -55,8 +55,10 @@ class PreviewReport:
 def preview(opts: PreviewOptions, progress: Progress = None) -> PreviewReport:
     """Write the before/after sheet of ``opts`` atomically; returns what it shows."""
     from ..imageio import read_rgb8, write_image
+    from ..outputs import check_not_input
     from ..viz import contact_sheet, render, stack_band
 
+    check_not_input(opts.out, opts.src, opts.read.images_dir)
     if opts.out.suffix.lower() != ".png":
         raise UsageError(f"{opts.out}: the preview is a PNG file (name it *.png)")
     if opts.out.is_dir():
