@@ -135,6 +135,14 @@ def test_negatives_written_as_a_class_get_a_note(tmp_path, cornell):
     back = C.read(tmp_path / "out", "yolo-obb")
     names = np.concatenate([s.grasps.name[s.grasps.label] for s in back])
     assert int((names == "neg").sum()) == neg and back.n_grasps == pos + neg
+    r = run("convert", tmp_path / "out", tmp_path / "back", "--to", "cornell")  # the read side
+    assert r.exit_code == 0
+    assert (
+        f"note: yolo-obb holds no negative grasps: all {pos + neg} are written as positives, "
+        "whatever their class ('grasp', 'neg'); a class that held negatives (written with "
+        "--negative-class) is positives now"
+    ) in r.stderr.splitlines()
+    assert _counts(tmp_path / "back", "cornell") == (pos + neg, 0)
 
 
 def test_score_warns_when_prediction_angles_look_like_degrees(tmp_path, cornell):

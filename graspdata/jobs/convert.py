@@ -122,6 +122,29 @@ class StrictFailure(DataError):
         self.report = report
 
 
+def _negative_notes(ds, src_fmt: str, opts: ConvertOptions) -> list[str]:
+    """The notes on both sides of negatives written as a class: writing them so, and reading
+    a format without negatives (its every grasp a positive) into one that has them."""
+    notes = []
+    negatives = ds.n_grasps - sum(int(s.grasps.label.sum()) for s in ds.samples)
+    if opts.write.negative_class is not None and negatives:
+        notes.append(
+            f"{negatives} negative grasp(s) written as class {opts.write.negative_class!r}: "
+            f"{opts.dst_fmt} has no negatives, so graspdata (and every other reader) reads "
+            "them back as positive grasps of that class"
+        )
+    src, dst = converters.get(src_fmt), converters.get(opts.dst_fmt)
+    if ds.n_grasps and not src.HOLDS_NEGATIVES and dst.HOLDS_NEGATIVES:
+        names = sorted({str(n) for s in ds.samples for n in s.grasps.name.tolist() if n})
+        shown = ", ".join(repr(n) for n in names[:5]) + (", ..." if len(names) > 5 else "")
+        notes.append(
+            f"{src_fmt} holds no negative grasps: all {ds.n_grasps} are written as positives, "
+            f"whatever their class ({shown or 'none named'}); a class that held negatives "
+            "(written with `negative_class`) is positives now"
+        )
+    return notes
+
+
 def _too_long(e: OSError, ds, stage: Path, dst: Path) -> DataError | None:
     """For a file name too long for the file system: a DataError naming the sample whose id
     made it (and that name in ``dst``, not the staging folder); else None."""
@@ -173,13 +196,7 @@ def convert(opts: ConvertOptions, progress: Progress = None) -> ConvertReport:
             raise named from e
         rep.skips += wrep.skips
         rep.notes = list(wrep.notes)
-        negatives = ds.n_grasps - sum(int(s.grasps.label.sum()) for s in ds.samples)
-        if opts.write.negative_class is not None and negatives:
-            rep.notes.append(
-                f"{negatives} negative grasp(s) written as class {opts.write.negative_class!r}: "
-                f"{opts.dst_fmt} has no negatives, so graspdata (and every other reader) reads "
-                "them back as positive grasps of that class"
-            )
+        rep.notes += _negative_notes(ds, src_fmt, opts)
         if opts.strict and wrep.skips:
             n = sum(s.count for s in wrep.skips)
             msg = f"{n} record(s) not written as {opts.dst_fmt} with `strict=True`; nothing written"
