@@ -14,6 +14,8 @@ from .common import (
     handle_errors,
     jobs_option,
     json_option,
+    loss_line,
+    printable,
     progress_of,
     read_options,
     say,
@@ -210,10 +212,12 @@ def augment(
         echo_json(rep.to_dict())
         return
     click.echo(
-        f"{rep.samples_in} samples × {rep.copies} cop{'y' if rep.copies == 1 else 'ies'} → "
-        f"{rep.samples_out} samples "
-        f"({rep.to_format}) in {dst}: {rep.grasps_out} grasps, {rep.dropped} dropped "
-        "(centre left the image)"
+        printable(
+            f"{rep.samples_in} samples × {rep.copies} cop{'y' if rep.copies == 1 else 'ies'} → "
+            f"{rep.samples_out} samples "
+            f"({rep.to_format}) in {dst}: {rep.grasps_out} grasps, {rep.dropped} dropped "
+            "(centre left the image)"
+        )
     )
     if rep.samples_out:
         say(
@@ -226,6 +230,9 @@ def augment(
         say(f"{rep.write_skipped} grasps the {rep.to_format} format cannot store:")
         if verbosity() >= 0:
             click.echo("\n".join(skip_lines(rep.skips)), err=True)
+        else:  # -q: still one line
+            total = rep.grasps_out + rep.write_skipped
+            click.echo(loss_line(total, rep.write_skipped, rep.skips), err=True)
     for note in rep.notes:
         say(f"note: {note}")
 
@@ -240,6 +247,8 @@ def _preview(src, dst, pipeline, n, seed, src_fmt, read_opts, overwrite, as_json
         echo_json(rep.to_dict())
         return
     click.echo(
-        f"wrote {dst}: {len(rep.samples)} samples before and after, {rep.grasps_before} → "
-        f"{rep.grasps_after} grasps ({rep.dropped} dropped: centre left the image)"
+        printable(
+            f"wrote {dst}: {len(rep.samples)} samples before and after, {rep.grasps_before} → "
+            f"{rep.grasps_after} grasps ({rep.dropped} dropped: centre left the image)"
+        )
     )

@@ -8,7 +8,7 @@ import click
 
 from ..converters.base import ReadOptions
 from ..viz import PALETTES
-from .common import echo_json, handle_errors, json_option, progress_of, rule_options, say
+from .common import echo_json, handle_errors, json_option, printable, progress_of, rule_options, say
 from .qa import data_options
 
 
@@ -155,7 +155,7 @@ def draw(
         echo_json(rep.to_dict())
     else:
         click.echo(
-            f"drew {len(rep.drawn)} sample(s) into {out}"
+            printable(f"drew {len(rep.drawn)} sample(s) into {out}")
             + (" (+ contact_sheet.png)" if sheet else "")
         )
         if rep.correct is not None:

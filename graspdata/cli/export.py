@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..errors import UsageError
-from .common import echo_json, handle_errors, json_option
+from .common import echo_json, handle_errors, json_option, printable
 
 
 @click.command()
@@ -40,7 +40,9 @@ def export(checkpoint: Path, onnx_out: Path, opset: int, overwrite: bool, as_jso
     meta = export_onnx(checkpoint, onnx_out, opset)
     size = meta["graspdata.input_size"]
     click.echo(
-        f"wrote {onnx_out}: {meta['graspdata.channels']} input {size}×{size}, opset {opset}",
+        printable(
+            f"wrote {onnx_out}: {meta['graspdata.channels']} input {size}×{size}, opset {opset}"
+        ),
         err=True,
     )
     if as_json:

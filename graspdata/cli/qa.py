@@ -77,7 +77,7 @@ def stats(
         from ..plots import dataset_plots, write_plots
 
         written = write_plots(dataset_plots(ds), plot_dir)
-        click.echo(f"wrote {len(written)} plots into {plot_dir}", err=True)
+        click.echo(printable(f"wrote {len(written)} plots into {plot_dir}"), err=True)
     if as_json:
         echo_json(st)
         return

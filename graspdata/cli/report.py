@@ -14,6 +14,7 @@ from .common import (
     jobs_option,
     json_option,
     pred_options,
+    printable,
     progress_of,
     read_options,
     rule_options,
@@ -102,7 +103,7 @@ def report(
     for line in d["notes"]:
         say(f"note: {line}")
     click.echo(
-        f"wrote {out} ({d['bytes'] / 1e6:.2f} MB): {d['samples']} samples, "
+        printable(f"wrote {out}") + f" ({d['bytes'] / 1e6:.2f} MB): {d['samples']} samples, "
         f"{d['problems']['total']} problems, {d['gallery']['shown']} in the gallery"
         + ("" if rep.score is None else f", accuracy {_pct(rep.score['accuracy'])}")
     )

@@ -9,7 +9,7 @@ import click
 from .. import converters
 from ..errors import UsageError
 from ..limits import MAX_IMAGE_SIDE, check_image_size
-from .common import echo_json, handle_errors, json_option, progress_of, say
+from .common import echo_json, handle_errors, json_option, printable, progress_of, say
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -158,8 +158,10 @@ def synth(
         echo_json(rep.to_dict())
         return
     click.echo(
-        f"wrote {rep.samples} scenes, {rep.positives} positive and "
-        f"{rep.negatives} negative grasps, as {fmt} into {out}"
+        printable(
+            f"wrote {rep.samples} scenes, {rep.positives} positive and "
+            f"{rep.negatives} negative grasps, as {fmt} into {out}"
+        )
     )
     for why, count in rep.not_written_why.items():
         say(f"note: {count} grasp(s) not written by the {fmt} writer: {why}")
