@@ -2,8 +2,8 @@
 a dataset written as A, read back, written as B and read back keeps its samples and grasps:
 every grasp the writer wrote is read back, every grasp it did not write is a counted Skip,
 and what is kept follows the formats' capabilities (positives always; negatives only where
-both formats hold them; names compared only where both hold names). Quads and scores are not
-compared here (tests/test_roundtrip.py compares geometry)."""
+both formats hold them; names and scores compared only where both hold them). Geometry is
+compared by tests/test_roundtrip.py."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def _holds(fmt: str, what: str) -> bool:
 
 
 def synthetic(tmp: Path) -> Dataset:
-    """Three 64×48 samples: named positives and negatives, positives only, and no grasp."""
+    """Three 64×48 samples: named, scored positives and negatives; positives only; no grasp."""
     samples = []
     rows = {
         "s0": ([(20, 20, 12, 6, 0.3), (40, 24, 10, 5, 1.2), (30, 30, 8, 4, 2.0)], [1, 1, 0]),
@@ -38,7 +38,10 @@ def synthetic(tmp: Path) -> Dataset:
     for sid, (r, lab) in rows.items():
         write_png(tmp / "img" / f"{sid}.png", 64, 48)
         p = np.array(r, dtype=float).reshape(-1, 5)
-        g = GraspSet.from_params(*p.T, label=np.array(lab, dtype=bool), name=["cup"] * len(p))
+        score = np.linspace(0.9, 0.5, len(p)) if sid == "s0" else None
+        g = GraspSet.from_params(
+            *p.T, label=np.array(lab, dtype=bool), name=["cup"] * len(p), score=score
+        )
         samples.append(Sample(sid, g, image=tmp / "img" / f"{sid}.png", size=(64, 48)))
     return Dataset(samples)
 
@@ -75,6 +78,12 @@ def _check_pair(ds: Dataset, tmp: Path, a: str, b: str) -> None:
     n, pos, neg = _expect(ds, a, b)
     assert (len(db), *_counts(db)) == (n, pos, neg), (a, b)
     assert sum(s.image is not None for s in db) == len(db), "every image found again"
+    if all(_holds(f, "SCORES") for f in (a, b)):  # the scores of the grasps kept
+        neg = all(_holds(f, "NEGATIVES") for f in (a, b))
+        kept = [s.grasps.score[s.grasps.label | neg] for s in ds]
+        want = sorted(float(v) for sc in kept for v in sc if v == v)
+        got = sorted(float(v) for s in db for v in s.grasps.score if v == v)
+        np.testing.assert_allclose(got, want, atol=1e-9)
     named = all(str(x) for s in ds for x in s.grasps.name)  # else writers add a default
     if named and all(_holds(f, "NAMES") for f in (a, b)):
         names = {str(x) for s in db for x in s.grasps.name}
