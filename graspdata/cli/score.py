@@ -12,6 +12,7 @@ from ..converters.base import ReadOptions
 from ..errors import UsageError
 from .common import (
     echo_json,
+    flag_text,
     handle_errors,
     jobs_option,
     json_option,
@@ -109,7 +110,11 @@ def score(
         jobs=jobs,
     )
     with progress_of("reading ground truth") as bar:
-        rep = run(opts, bar, notify=lambda line: bar.echo(line) if verbosity() >= 0 else None)
+        rep = run(
+            opts,
+            bar,
+            notify=lambda line: bar.echo(printable(flag_text(line))) if verbosity() >= 0 else None,
+        )
     if as_json:
         echo_json(rep.to_dict())
     elif verbosity() < 0:
