@@ -104,6 +104,23 @@ def test_every_format_pair_on_the_cornell_release(corpus, tmp_path, a, b):
     _check_pair(ds, tmp_path, a, b)
 
 
+# the corpus sets that have images (R-CenterNet's and the roLabelImg demos' are not there)
+@pytest.mark.parametrize("b", FORMATS)
+@pytest.mark.parametrize("a", FORMATS)
+@pytest.mark.parametrize(
+    "folder, fmt",
+    [
+        ("jacquard", "jacquard"),
+        ("rolabelimg/HIT-UAV-voc", "rolabelimg"),
+    ],
+)
+def test_every_format_pair_on_the_other_corpus_sets(corpus, tmp_path, folder, fmt, a, b):
+    ds = C.read(corpus / folder, fmt)
+    with_image = [s for s in ds.samples if s.image is not None]
+    assert with_image
+    _check_pair(Dataset(with_image[:3], format=ds.format), tmp_path, a, b)
+
+
 def _two_splits(root: Path) -> Path:
     """A YOLO-OBB set whose stem ``a`` is in both train and val (one grasp each)."""
     line = "0 0.1 0.1 0.5 0.1 0.5 0.5 0.1 0.5\n"
