@@ -112,13 +112,21 @@ def safe_join(root: Path, relative: str | os.PathLike) -> Path:
     return Path(root, *PurePosixPath(output_key(relative)).parts)
 
 
-def check_src_dst(src: Path, dst: Path) -> None:
-    """DST may not be SRC, inside SRC, or contain SRC (inputs are never touched)."""
-    s, d = Path(src).resolve(), Path(dst).resolve()
-    if d == s or s in d.parents:
-        raise UsageError(f"output {dst} is {'the input' if d == s else 'inside the input'} {src}")
-    if d in s.parents:
-        raise UsageError(f"output {dst} contains the input {src}")
+def check_not_input(out: Path | str, *inputs: Path | str | None, folder: bool = False) -> None:
+    """The one rule for every output path of every command: UsageError (naming both) when
+    ``out`` is one of ``inputs`` (also through a link), lies inside an input folder, or, for
+    a ``folder`` output (replaced whole), contains an input. None inputs are ignored."""
+    o = Path(out).resolve()
+    for given in inputs:
+        if given is None or str(given) in ("-", "<stdin>"):
+            continue
+        i = Path(given).resolve()
+        if o == i or (o.exists() and i.exists() and os.path.samefile(o, i)):
+            raise UsageError(f"output {out} is the input {given}")
+        if i in o.parents:
+            raise UsageError(f"output {out} is inside the input {given}")
+        if folder and o in i.parents:
+            raise UsageError(f"output {out} contains the input {given}")
 
 
 @contextlib.contextmanager
@@ -187,6 +195,22 @@ def output_lock(dst: Path) -> Iterator[None]:
         os.close(fd)
 
 
+_TEMP_NAME = re.compile(r"\.(.+)\.[^./]+\.tmp")  # atomic_write_bytes's temporary file
+
+
+def final_name(name: object, stage: Path, dst: Path) -> object:
+    """``name`` (an OSError's file name) as it would be in ``dst`` once the staging folder
+    ``stage`` is renamed to it, so that a message names the output, not a staging path
+    (a temporary file by its final name); any other name unchanged."""
+    try:
+        rel = Path(os.path.abspath(os.fsdecode(name))).relative_to(os.path.abspath(stage))  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return name
+    if rel.name and (m := _TEMP_NAME.fullmatch(rel.name)):
+        rel = rel.with_name(m.group(1))
+    return str(Path(dst, rel))
+
+
 @contextlib.contextmanager
 def staged_dir(dst: Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield an empty staging folder beside ``dst``; on success it becomes ``dst``.
@@ -207,9 +231,11 @@ def staged_dir(dst: Path, overwrite: bool = False) -> Iterator[Path]:
         os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes it private; the output should not be
         try:
             yield stage
-        except BaseException:
+        except BaseException as e:
             with _signals_blocked():
                 shutil.rmtree(stage, ignore_errors=True)
+            if isinstance(e, OSError) and final_name(e.filename, stage, dst) != e.filename:
+                raise OSError(e.errno, e.strerror, final_name(e.filename, stage, dst)) from e
             raise
         with _signals_blocked():
             old = None

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..errors import UsageError
-from .common import echo_json, handle_errors, json_option
+from .common import echo_json, handle_errors, json_option, printable
 
 
 @click.command()
@@ -30,6 +30,9 @@ def export(checkpoint: Path, onnx_out: Path, opset: int, overwrite: bool, as_jso
     (logits), off, size, angle at stride 4. The metadata (graspdata.*) states the input size,
     channels, mean/std, letterbox rule and decoding.
     """
+    from ..outputs import check_not_input
+
+    check_not_input(onnx_out, checkpoint)
     if onnx_out.exists() and not overwrite:
         raise UsageError(f"output {onnx_out} exists (use --overwrite to replace it)")
     from ..train.export import export_onnx
@@ -37,7 +40,9 @@ def export(checkpoint: Path, onnx_out: Path, opset: int, overwrite: bool, as_jso
     meta = export_onnx(checkpoint, onnx_out, opset)
     size = meta["graspdata.input_size"]
     click.echo(
-        f"wrote {onnx_out}: {meta['graspdata.channels']} input {size}×{size}, opset {opset}",
+        printable(
+            f"wrote {onnx_out}: {meta['graspdata.channels']} input {size}×{size}, opset {opset}"
+        ),
         err=True,
     )
     if as_json:

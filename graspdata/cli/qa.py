@@ -18,6 +18,7 @@ from .common import (
     jobs_option,
     json_option,
     outside_hint,
+    printable,
     progress_of,
     read_options,
     say,
@@ -62,9 +63,12 @@ def stats(
     """Summarise DATA: samples, grasps per sample, positives / negatives, w, h and θ
     distributions (terminal histograms), how far quads are from rectangles, what the reader
     skipped."""
+    from ..outputs import check_not_input
     from ..qa import render_histogram
     from ..qa import stats as compute
 
+    if plot_dir is not None:
+        check_not_input(plot_dir, data, read_opts.images_dir)
     with progress_of("reading") as bar:
         ds = converters.read(data, src_fmt, read_opts, jobs, progress=bar)
     st = compute(ds)
@@ -73,7 +77,7 @@ def stats(
         from ..plots import dataset_plots, write_plots
 
         written = write_plots(dataset_plots(ds), plot_dir)
-        click.echo(f"wrote {len(written)} plots into {plot_dir}", err=True)
+        click.echo(printable(f"wrote {len(written)} plots into {plot_dir}"), err=True)
     if as_json:
         echo_json(st)
         return
@@ -83,10 +87,10 @@ def stats(
         f"negative {st['negatives']}"
     )
     if verbosity() < 0:
-        click.echo(f"{data} ({st['format']}): {counts}")
+        click.echo(printable(f"{data} ({st['format']}): {counts}"))
         return
     lines = [
-        f"{data} ({st['format']})",
+        printable(f"{data} ({st['format']})"),
         f"  {counts}",
         f"  grasps per sample: min {per['min']}  median {per['median']:g}  max {per['max']}"
         f"  (samples without grasps: {st['samples_without_grasps']})",
@@ -120,6 +124,9 @@ def stats(
     lines.append("")
     lines.append(f"skipped by the reader: {sk['records']} record(s), {sk['grasps']} grasp(s)")
     lines.extend(skip_lines(ds.skips))
+    hint = outside_hint(ds.skips)
+    if hint:
+        lines.append(hint)
     click.echo("\n".join(lines))
 
 
@@ -181,12 +188,12 @@ def validate(
     else:
         for p in problems:
             if p.level == ERROR or verbosity() >= 0:
-                click.echo(flag_text(str(p)))
+                click.echo(printable(flag_text(str(p))))
         hint = outside_hint(ds.skips)
         if hint:
             say(hint)
         click.echo(
-            f"{data} ({ds.format}): {len(ds)} samples, {counts[ERROR]} error(s), "
+            printable(f"{data} ({ds.format}): ") + f"{len(ds)} samples, {counts[ERROR]} error(s), "
             f"{counts[WARNING]} warning(s)",
             err=bool(problems),
         )
