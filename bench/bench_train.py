@@ -167,10 +167,11 @@ RECIPES = {
     # the settings this benchmark trained real Cornell with before the cornell preset
     "old": dict(name="synthetic", input_size=320, batch_size=8, augment=True, schedule="constant"),
     "cornell": dict(name="cornell"),
-    # the cornell preset with the paper's free rotation from the start (no curriculum), and
-    # with quarter turns throughout
+    # the cornell preset with the paper's free rotation from the start (no curriculum), with
+    # it after 60 % of the budget, and on whole images (no crop)
     "cornell-free": dict(name="cornell", curriculum=0.0),
-    "cornell-quarter": dict(name="cornell", curriculum=1.0),
+    "cornell-switch": dict(name="cornell", curriculum=0.6),
+    "cornell-whole": dict(name="cornell", crop=None),
 }
 
 

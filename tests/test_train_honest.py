@@ -110,9 +110,7 @@ def test_step_validation_on_an_epochs_last_step_and_the_last_batch(sample_data, 
         "smoke", epochs=3, val_every=100, val_every_steps=2, augment=False, threads=1, pictures=0
     )
     rows: list[dict] = []
-    s = train(
-        ds.samples[:9], ds.samples[9:], cfg, tmp_path / "run", on_eval=rows.append, log=print
-    )
+    s = train(ds.samples[:9], ds.samples[9:], cfg, tmp_path / "run", on_eval=rows.append, log=print)
     assert s["steps"] == 6
     assert [(r["step"], "val_acc" in r) for r in rows] == [(2, True), (4, True), (6, True)]
 
@@ -175,3 +173,56 @@ def test_budget_options_reach_the_run(sample_data, tmp_path):
     )
     lrs = [r["lr"] for r in json.loads((run / "log.json").read_text())["history"]]
     assert len(lrs) >= 3 and lrs[-1] < 0.5 * max(lrs), lrs
+
+
+def test_a_crop_letterboxes_the_centred_region_and_maps_back_exactly():
+    """A 320×320 centred crop of 640×480 at 256 px: origin (160, 80), scale 0.8, no padding;
+    the crop's pixel edge maps to the canvas edge, its pixels are the image's, and grasps map
+    back exactly."""
+    from graspdata.train.data import Letterbox
+
+    lb = Letterbox.fit(640, 480, 256, crop=(320, 320))
+    assert (lb.origin, lb.region, lb.scale, lb.pad, lb.new) == (
+        (160, 80),
+        (320, 320),
+        (0.8, 0.8),
+        (0, 0),
+        (256, 256),
+    )
+    np.testing.assert_allclose(lb.points(np.array([[159.5, 79.5], [479.5, 399.5]])), [
+        [-0.5, -0.5], [255.5, 255.5]
+    ])  # fmt: skip
+    img = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    same = Letterbox.fit(640, 480, 256, crop=(256, 256))  # scale 1: the very pixels
+    np.testing.assert_array_equal(same.image(img), img[112:368, 192:448])
+    g = gs((300, 250, 40, 12, 0.7), (350, 200, 30, 9, 2.0))
+    back = lb.inverse(np.c_[lb.forward(g).params, np.ones(2)])
+    np.testing.assert_allclose(back.corners, g.corners, atol=1e-9)
+    # a crop larger than the image is the whole image
+    assert Letterbox.fit(640, 480, 256, crop=(1000, 1000)) == Letterbox.fit(640, 480, 256)
+
+
+@pytest.mark.slow
+def test_a_crop_reaches_the_checkpoint_and_predict(sample_data, tmp_path):
+    """`train --crop` records the crop in the checkpoint and predict letterboxes the same
+    region: its top grasps lie inside the crop; the ONNX metadata names it too."""
+    run = tmp_path / "run"
+    code, out = run_cli(
+        "train", sample_data / "cornell", "--out", run, "--preset", "smoke", "--epochs", "1",
+        "--crop", "160x120", "--threads", "1", "--pictures", "0", "-q",
+    )  # fmt: skip
+    assert code == 0, out
+    ck = torch.load(run / "best.pt", weights_only=True)
+    assert ck["crop"] == [160, 120]
+    preds = tmp_path / "p.json"
+    code, out = run_cli("predict", run / "best.pt", sample_data / "cornell", "--out", preds,
+                        "--top-k", "20", "--threads", "1")  # fmt: skip
+    assert code == 0, out
+    xy = [
+        (g["x"], g["y"]) for e in json.loads(preds.read_text())["predictions"] for g in e["grasps"]
+    ]
+    # sample_data images are 320×240: the crop spans x 80..240, y 60..180 (peaks at cell
+    # centres, so within a cell of its edges)
+    assert xy and all(76 <= x <= 244 and 56 <= y <= 184 for x, y in xy), xy[:5]
+    code, out = run_cli("train", sample_data / "cornell", "--out", tmp_path / "r2", "--crop", "0x5")
+    assert code == 2 and "--crop" in out

@@ -15,6 +15,7 @@ from .common import (
     jobs_option,
     json_option,
     loss_line,
+    parse_crop,
     printable,
     progress_of,
     read_options,
@@ -34,20 +35,6 @@ _DEFAULT_ONLY = (
     "sharpen_alpha",
     "flip",
 )
-
-
-def _crop(value: str | None) -> tuple[int, int] | None:
-    if value is None:
-        return None
-    try:
-        parts = [int(v) for v in value.lower().split("x")]
-    except ValueError:
-        parts = []
-    if len(parts) == 1:
-        parts = parts * 2
-    if len(parts) != 2 or min(parts) < 1:
-        raise UsageError(f"--crop: expected WIDTHxHEIGHT or SIDE in pixels, got {value!r}")
-    return parts[0], parts[1]
 
 
 @click.command()
@@ -188,7 +175,7 @@ def augment(
         pipeline: Pipeline = load_pipeline(pipeline_file)
     else:
         if "crop" in given:
-            given["crop"] = _crop(given["crop"])
+            given["crop"] = parse_crop(given["crop"])
         pipeline = DefaultPipeline(**given)
     if preview is not None:
         _preview(src, dst, pipeline, preview, seed, src_fmt, read_opts, overwrite, as_json)

@@ -458,3 +458,18 @@ def pred_options(fn: Callable) -> Callable:
         ),
     ]
     return _with_options(fn, options)
+
+
+def parse_crop(value: str | None) -> tuple[int, int] | None:
+    """``--crop WIDTHxHEIGHT`` or ``SIDE`` as (width, height); UsageError otherwise."""
+    if value is None:
+        return None
+    try:
+        parts = [int(v) for v in value.lower().split("x")]
+    except ValueError:
+        parts = []
+    if len(parts) == 1:
+        parts = parts * 2
+    if len(parts) != 2 or min(parts) < 1:
+        raise UsageError(f"--crop: expected WIDTHxHEIGHT or SIDE in pixels, got {value!r}")
+    return parts[0], parts[1]

@@ -10,11 +10,27 @@ from pathlib import Path
 import click
 
 from .. import converters
+from ..errors import UsageError
 from ..limits import MAX_INPUT_SIZE
 from ..train import choices
-from .common import echo_json, handle_errors, json_option, progress_of, read_options, verbosity
+from .common import (
+    echo_json,
+    handle_errors,
+    json_option,
+    parse_crop,
+    progress_of,
+    read_options,
+    verbosity,
+)
 
 _FORMATS = click.Choice(list(converters.FORMATS))
+
+
+def _crop(value: str | None) -> tuple[int, int] | None:
+    try:
+        return parse_crop(value)
+    except UsageError as e:
+        raise click.BadParameter(str(e).removeprefix("--crop: ")) from None
 
 
 @click.command()
@@ -75,6 +91,13 @@ _FORMATS = click.Choice(list(converters.FORMATS))
     type=int,
     help=f"Network input side (multiple of 32, at most {MAX_INPUT_SIZE}); images are "
     "letterboxed to it.",
+)
+@click.option(
+    "--crop",
+    callback=lambda ctx, param, v: _crop(v),
+    help="Letterbox the centred WIDTHxHEIGHT (or SIDE) region of each image in place of the "
+    "whole image, in training and predict alike (recorded in the checkpoint): objects centred "
+    "in a wide frame, as in Cornell, get more of the network's pixels.",
 )
 @click.option("--batch", "batch_size", type=click.IntRange(1), help="Global batch size.")
 @click.option("--epochs", type=click.IntRange(1), help="Epochs.")

@@ -81,6 +81,7 @@ def predict(opts: PredictOptions, progress: Progress = None) -> PredictReport:
     import torch
 
     from ..train.predict import (
+        checkpoint_crop,
         image_batches,
         load_checkpoint,
         model_from_checkpoint,
@@ -98,7 +99,14 @@ def predict(opts: PredictOptions, progress: Progress = None) -> PredictReport:
     tick = None if progress is None else lambda n: progress(n, len(items))
     preds = predict_batches(
         model,
-        image_batches(items, int(ckpt["input_size"]), opts.batch, tick, channels),
+        image_batches(
+            items,
+            int(ckpt["input_size"]),
+            opts.batch,
+            tick,
+            channels,
+            checkpoint_crop(ckpt, opts.checkpoint),
+        ),
         k=opts.top_k,
         threshold=opts.threshold,
         device=device,

@@ -13,7 +13,7 @@ from typing import Any
 import torch
 
 from ..errors import DataError, UsageError
-from ..limits import MAX_CHANNELS, MAX_INPUT_SIZE
+from ..limits import MAX_CHANNELS, MAX_IMAGE_SIDE, MAX_INPUT_SIZE
 from ..outputs import atomic_write_bytes
 from .model import STRIDE, GRCenterNet, ModelConfig, check_input_size, load_model_state
 from .presets import TrainConfig
@@ -51,7 +51,24 @@ def load_checkpoint(path: Path) -> dict:
             path,
         )
     _check_fields(ckpt, path)
+    checkpoint_crop(ckpt, path)
     return ckpt
+
+
+def checkpoint_crop(ckpt: dict, path: str | Path) -> tuple[int, int] | None:
+    """The centred (w, h) crop the network was trained on (None: whole images; checkpoints
+    written before crops existed have none). DataError for anything else."""
+    crop = ckpt.get("crop")
+    if crop is None:
+        return None
+    if (
+        not isinstance(crop, (list, tuple))
+        or len(crop) != 2
+        or not all(isinstance(v, int) and not isinstance(v, bool) for v in crop)
+        or not all(0 < v <= MAX_IMAGE_SIDE for v in crop)
+    ):
+        raise DataError(f"checkpoint crop must be two integers in 1..{MAX_IMAGE_SIDE}", path)
+    return int(crop[0]), int(crop[1])
 
 
 def _check_fields(ckpt: dict, path: Path) -> None:
@@ -133,6 +150,7 @@ def save_run(
         "model_config": cfg.model.to_dict(),
         "train_config": cfg.to_dict(),
         "input_size": cfg.input_size,
+        "crop": None if cfg.crop is None else list(cfg.crop),
         "stride": STRIDE,
         "state_dict": model.state_dict(),
         "run": run,
@@ -155,11 +173,15 @@ def resume_run(
     ``scaler``; returns its run progress. UsageError when it was trained as another
     architecture or at another input size than ``cfg`` asks for."""
     ck = load_checkpoint(path)
-    if ModelConfig.from_dict(ck["model_config"]) != cfg.model or ck["input_size"] != cfg.input_size:
+    if (
+        ModelConfig.from_dict(ck["model_config"]) != cfg.model
+        or ck["input_size"] != cfg.input_size
+        or checkpoint_crop(ck, path) != cfg.crop
+    ):
         raise UsageError(
             f"`resume`: {path} was trained as {ck['model_config']} at "
-            f"{ck['input_size']} px; this command asks for {cfg.model.to_dict()} at "
-            f"{cfg.input_size} px"
+            f"{ck['input_size']} px (crop {ck.get('crop')}); this command asks for "
+            f"{cfg.model.to_dict()} at {cfg.input_size} px (crop {cfg.crop})"
         )
     load_model_state(model, ck["state_dict"], str(path))
     opt.load_state_dict(ck["optimizer"])

@@ -1,9 +1,11 @@
 """A torch Dataset over a graspdata Dataset: decode once, letterbox to the network size,
 augment on the fly, build targets.
 
-Letterbox: the image is resized by s = size / max(W, H) (per axis exactly n_w / W and n_h / H,
-the sizes ``cv2.resize`` produced) and centred on a square canvas filled with the ImageNet mean.
-Points map with cv2's pixel-centre convention, x' = (x + ½)·s_x − ½ + pad_x (a grasp at a
+Letterbox: the image (or, with ``crop``, its centred W×H region) is resized by
+s = size / max(W, H) (per axis exactly n_w / W and n_h / H, the sizes ``cv2.resize`` produced)
+and centred on a square canvas filled with the ImageNet mean.
+Points map with cv2's pixel-centre convention, x' = (x − x₀ + ½)·s_x − ½ + pad_x (x₀ the
+crop's left edge) (a grasp at a
 pixel's centre stays at the same pixel's centre); grasps map through their corners, so
 :meth:`Letterbox.inverse` is the exact inverse of :meth:`Letterbox.forward`. A non-square image
 thus keeps its aspect ratio; nothing is cropped.
@@ -49,23 +51,45 @@ class Letterbox:
     size: int
     new: tuple[int, int]  # resized (w, h) before padding
     pad: tuple[int, int]  # (left, top)
+    origin: tuple[int, int] = (0, 0)  # the crop's top-left corner in the original
+    region: tuple[int, int] | None = None  # the crop's (w, h); None: the whole image
 
     @classmethod
-    def fit(cls, width: int, height: int, size: int) -> Letterbox:
-        s = size / max(width, height)
-        nw, nh = max(1, round(width * s)), max(1, round(height * s))
-        return cls((width, height), size, (nw, nh), ((size - nw) // 2, (size - nh) // 2))
+    def fit(
+        cls, width: int, height: int, size: int, crop: tuple[int, int] | None = None
+    ) -> Letterbox:
+        """``crop``: a centred (w, h) region of the image (clipped to it) letterboxed in place
+        of the whole image."""
+        cw, ch = (width, height) if crop is None else (min(crop[0], width), min(crop[1], height))
+        x0, y0 = (width - cw) // 2, (height - ch) // 2
+        s = size / max(cw, ch)
+        nw, nh = max(1, round(cw * s)), max(1, round(ch * s))
+        region = None if (cw, ch) == (width, height) else (cw, ch)
+        return cls(
+            (width, height), size, (nw, nh), ((size - nw) // 2, (size - nh) // 2), (x0, y0), region
+        )
+
+    @property
+    def seen(self) -> tuple[int, int]:
+        """The (w, h) of the part of the original that is letterboxed."""
+        return self.src if self.region is None else self.region
 
     @property
     def scale(self) -> tuple[float, float]:
-        return self.new[0] / self.src[0], self.new[1] / self.src[1]
+        return self.new[0] / self.seen[0], self.new[1] / self.seen[1]
+
+    def _cut(self, a: np.ndarray, what: str) -> np.ndarray:
+        h, w = a.shape[:2]
+        if (w, h) != self.src:
+            raise ValueError(f"{what} is {w}×{h}, letterbox was fitted to {self.src}")
+        (x0, y0), (cw, ch) = self.origin, self.seen
+        return a[y0 : y0 + ch, x0 : x0 + cw]
 
     def image(self, img: np.ndarray) -> np.ndarray:
         import cv2
 
+        img = self._cut(img, "image")
         h, w = img.shape[:2]
-        if (w, h) != self.src:
-            raise ValueError(f"image is {w}×{h}, letterbox was fitted to {self.src}")
         interp = cv2.INTER_AREA if self.new[0] < w else cv2.INTER_LINEAR
         small = cv2.resize(img, self.new, interpolation=interp) if self.new != (w, h) else img
         out = np.empty((self.size, self.size, 3), np.uint8)
@@ -78,9 +102,8 @@ class Letterbox:
         """A float map (depth) letterboxed with nearest-neighbour resampling, padded with 0."""
         import cv2
 
+        d = self._cut(d, "depth")
         h, w = d.shape[:2]
-        if (w, h) != self.src:
-            raise ValueError(f"depth is {w}×{h}, letterbox was fitted to {self.src}")
         small = (
             cv2.resize(d, self.new, interpolation=cv2.INTER_NEAREST) if self.new != (w, h) else d
         )
@@ -90,12 +113,12 @@ class Letterbox:
         return out
 
     def points(self, xy: np.ndarray) -> np.ndarray:
-        (sx, sy), (px, py) = self.scale, self.pad
-        return (xy + 0.5) * np.array([sx, sy]) - 0.5 + np.array([px, py])
+        (sx, sy), (px, py), (ox, oy) = self.scale, self.pad, self.origin
+        return (xy - np.array([ox, oy]) + 0.5) * np.array([sx, sy]) - 0.5 + np.array([px, py])
 
     def points_inverse(self, xy: np.ndarray) -> np.ndarray:
-        (sx, sy), (px, py) = self.scale, self.pad
-        return (xy + 0.5 - np.array([px, py])) / np.array([sx, sy]) - 0.5
+        (sx, sy), (px, py), (ox, oy) = self.scale, self.pad, self.origin
+        return (xy + 0.5 - np.array([px, py])) / np.array([sx, sy]) - 0.5 + np.array([ox, oy])
 
     def forward(self, g: GraspSet) -> GraspSet:
         """Grasps in original pixels → network pixels (rectangles through their exact corners)."""
@@ -133,6 +156,7 @@ def load_frame(
     size: int,
     expect: tuple[int, int] | None = None,
     where=None,
+    crop: tuple[int, int] | None = None,
 ) -> tuple[np.ndarray | None, np.ndarray | None, Letterbox]:
     """Read and letterbox what ``channels`` needs of one sample: (image S×S×3 uint8 or None,
     depth S×S float32 or None, the letterbox). ``expect``: the (W, H) the annotation states.
@@ -151,7 +175,7 @@ def load_frame(
         raise DataError(f"image is {w}×{h} but the annotation says {expect[0]}×{expect[1]}", src)
     if img is not None and d is not None and d.shape != (h, w):
         raise DataError(f"depth is {d.shape[1]}×{d.shape[0]} but the image is {w}×{h}", depth)
-    lb = Letterbox.fit(w, h, size)
+    lb = Letterbox.fit(w, h, size, crop)
     return (
         None if img is None else lb.image(img),
         None if d is None else lb.plane(d),
@@ -183,11 +207,13 @@ class GraspTorchDataset(torch.utils.data.Dataset):
         seed: int = 0,
         cache: bool = True,
         channels: str = "rgb",
+        crop: tuple[int, int] | None = None,
     ):
         if channels not in CHANNELS:
             raise ValueError(f"unknown channels {channels!r}; known: {', '.join(CHANNELS)}")
         self.samples = list(samples)
         self.channels = channels
+        self.crop = crop
         self.size = size
         self.targets = targets
         self.augment = augment
@@ -216,7 +242,9 @@ class GraspTorchDataset(torch.utils.data.Dataset):
             return self._images[i]
         s = self.samples[i]
         where = s.annotation or s.image
-        item = load_frame(s.id, s.image, s.depth, self.channels, self.size, s.size, where)
+        item = load_frame(
+            s.id, s.image, s.depth, self.channels, self.size, s.size, where, self.crop
+        )
         if self.cache:
             self._images[i] = item
         return item
@@ -224,6 +252,10 @@ class GraspTorchDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int) -> dict:
         img, depth, lb = self.letterbox(i)
         g = lb.forward(self.samples[i].grasps)
+        if lb.region is not None and len(g):  # grasps centred outside the crop are not seen
+            (px, py), (nw, nh) = lb.pad, lb.new
+            x, y = g.x + 0.5, g.y + 0.5
+            g = g[(x >= px) & (x < px + nw) & (y >= py) & (y < py + nh)]
         if self.augment is not None:
             seed = int(np.random.SeedSequence([self.seed, self.epoch, i]).generate_state(1)[0])
             # depth alone still needs an image to carry through the pipeline
@@ -252,8 +284,9 @@ class GraspAugment:
     them within a few hundred steps, where under free rotation it does not (docs/train.md)."""
 
     def __init__(self, pipeline: str | None = None, quarter_turns: bool = False):
-        from ..augment import DefaultPipeline, GraspAugmenter, load_pipeline
+        from ..augment import DefaultPipeline, FixedPipeline, GraspAugmenter, load_pipeline
 
+        chosen: DefaultPipeline | FixedPipeline | None = None
         if quarter_turns:
             if pipeline is not None:
                 raise ValueError("quarter turns replace the default pipeline's rotation only")

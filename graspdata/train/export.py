@@ -62,6 +62,8 @@ def metadata(ckpt: dict) -> dict[str, str]:
     return {
         "graspdata.format": CKPT_FORMAT,
         "graspdata.input_size": str(int(ckpt["input_size"])),
+        # the centred (w, h) region of each image letterboxed to the input (null: all of it)
+        "graspdata.crop": json.dumps(ckpt.get("crop")),
         "graspdata.channels": channels,
         "graspdata.channel_order": json.dumps(order),
         "graspdata.rgb_scale": "1/255",

@@ -289,9 +289,10 @@ def _datasets(
     tcfg = TargetConfig(STRIDE, cfg.max_objects, angle_encoding=cfg.model.angle_encoding)
     aug = GraspAugment(cfg.augment_pipeline) if cfg.augment else None  # see _Run.set_augment
     ch = cfg.model.channels
-    train_ds = GraspTorchDataset(train_samples, cfg.input_size, tcfg, aug, cfg.seed, channels=ch)
+    size, crop = cfg.input_size, cfg.crop
+    train_ds = GraspTorchDataset(train_samples, size, tcfg, aug, cfg.seed, channels=ch, crop=crop)
     val_ds = (
-        GraspTorchDataset(val_samples, cfg.input_size, tcfg, channels=ch) if val_samples else None
+        GraspTorchDataset(val_samples, size, tcfg, channels=ch, crop=crop) if val_samples else None
     )
     if cfg.cache:
         for name, d in (("training", train_ds), ("validation", val_ds)):

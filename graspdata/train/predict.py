@@ -9,13 +9,14 @@ from pathlib import Path
 import torch
 
 from ..schema import GraspSet
-from .checkpoint import load_checkpoint, model_from_checkpoint
+from .checkpoint import checkpoint_crop, load_checkpoint, model_from_checkpoint
 from .data import Letterbox, load_frame, to_tensor
 from .decode import decode
 from .model import STRIDE, GRCenterNet
 
 # Re-exported for `graspdata predict` (graspdata/cli/train.py), which imports them from here.
 __all__ = [
+    "checkpoint_crop",
     "content_mask",
     "image_batches",
     "load_checkpoint",
@@ -69,14 +70,18 @@ def image_batches(
     batch: int,
     progress: Callable[[int], None] | None = None,
     channels: str = "rgb",
+    crop: tuple[int, int] | None = None,
 ):
     """Read, letterbox and batch (id, image path, depth path or None) triples: the channels
-    the model takes (see :func:`graspdata.train.data.load_frame`)."""
+    the model takes, the centred ``crop`` it was trained on (see
+    :func:`graspdata.train.data.load_frame`)."""
     for i in range(0, len(items), batch):
         chunk = items[i : i + batch]
         ids, xs, lbs = [], [], []
         for sid, path, depth in chunk:
-            img, d, lb = load_frame(sid, path, depth, channels, size, where=path or depth)
+            img, d, lb = load_frame(
+                sid, path, depth, channels, size, where=path or depth, crop=crop
+            )
             ids.append(sid)
             xs.append(to_tensor(img, d))
             lbs.append(lb)

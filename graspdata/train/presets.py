@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 
 from ..errors import UsageError
+from ..limits import check_image_size
 from .loss import LossWeights
 from .model import ModelConfig, check_input_size
 
@@ -19,6 +20,9 @@ from .model import ModelConfig, check_input_size
 class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     input_size: int = 512
+    # a centred (w, h) region of each image (original pixels) letterboxed in place of the
+    # whole image, by training and predict alike (None: the whole image)
+    crop: tuple[int, int] | None = None
     batch_size: int = 8
     epochs: int = 200
     lr: float = 1e-3
@@ -70,6 +74,11 @@ class TrainConfig:
             raise UsageError(f"pictures must be 0 or more, got {self.pictures}")
         if self.schedule not in ("constant", "cosine"):
             raise UsageError(f"unknown schedule {self.schedule!r}; known: constant, cosine")
+        if self.crop is not None:
+            crop = tuple(int(v) for v in self.crop)
+            if len(crop) != 2 or min(crop) < 1:
+                raise UsageError(f"crop: {self.crop} must be a positive width and height")
+            object.__setattr__(self, "crop", check_image_size("crop", crop))
         if self.warmup_steps < 0 or self.bn_batches < 0:
             raise UsageError("warm-up steps and BatchNorm batches must be 0 or more")
         if not 0 <= self.curriculum <= 1:
@@ -99,11 +108,12 @@ PRESETS: dict[str, TrainConfig] = {
     "cornell": TrainConfig(
         model=ModelConfig("resnet18", "eca-cbam", "gsconv", "sincos"),
         input_size=256,
+        crop=(320, 320),
         batch_size=8,
         epochs=300,
         schedule="cosine",
         warmup_steps=50,
-        curriculum=0.6,
+        curriculum=1.0,
     ),
     "smoke": TrainConfig(
         model=ModelConfig("resnet18", "eca-cbam", "gsconv", "sincos"),
