@@ -172,6 +172,8 @@ RECIPES = {
     "cornell-free": dict(name="cornell", curriculum=0.0),
     "cornell-switch": dict(name="cornell", curriculum=0.6),
     "cornell-whole": dict(name="cornell", crop=None),
+    # size and angle regressed over each grasp's Gaussian (TTFNet), not its centre cell alone
+    "cornell-dense": dict(name="cornell", regression="gaussian"),
 }
 
 

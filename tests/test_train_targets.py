@@ -187,3 +187,54 @@ def test_letterbox_maps_pixel_centres_like_cv2_resize():
     expect[:] = (124, 116, 104)
     expect[10:30] = cv2.resize(img, (40, 20), interpolation=cv2.INTER_AREA)
     assert np.array_equal(lb.image(img), expect)
+
+
+def test_gaussian_regression_targets_by_hand():
+    """One grasp of 8×4 px at (22, 22), stride 4: centre cell (5, 5); its radius floors to 1
+    (CornerNet's radius of a 2×1 cell box is < 1), so σ = 0.5 and the 3×3 window holds
+    exp(−d²/2σ²): 1 at the centre, e^−2 beside it, e^−4 at the corners; size and angle there,
+    nothing elsewhere."""
+    g = GraspSet.from_params(np.array([22.0]), np.array([22.0]), np.array([8.0]), np.array([4.0]),
+                             np.array([0.4]))  # fmt: skip
+    t = build_targets(
+        g, (16, 16), TargetConfig(4, 8, angle_encoding="sincos", regression="gaussian")
+    )
+    w = t["reg_w"][0]
+    win = np.exp(-np.array([[2, 1, 2], [1, 0, 1], [2, 1, 2]]) / (2 * 0.5**2))
+    np.testing.assert_allclose(w[4:7, 4:7], win, rtol=1e-6)
+    assert w.sum() == pytest.approx(win.sum(), rel=1e-6)
+    np.testing.assert_allclose(
+        t["size_map"][:, 4:7, 4:7], np.broadcast_to([[[2.0]], [[1.0]]], (2, 3, 3))
+    )
+    np.testing.assert_allclose(t["angle_map"][:, 5, 4], [math.cos(0.8), math.sin(0.8)], rtol=1e-6)
+    assert not t["size_map"][:, w == 0].any() and not t["angle_map"][:, w == 0].any()
+
+
+def test_gaussian_regression_cells_go_to_the_higher_gaussian():
+    """Two grasps two cells apart: a cell between them belongs to the one whose Gaussian is
+    higher there (the larger grasp, wider σ), and carries its size."""
+    g = GraspSet.from_params(np.array([18.0, 26.0]), np.array([18.0, 18.0]), np.array([40.0, 8.0]),
+                             np.array([40.0, 4.0]), np.array([0.0, 1.0]))  # fmt: skip
+    t = build_targets(g, (16, 16), TargetConfig(4, 8, regression="gaussian"))
+    # cell (5, 4): one cell from the small grasp's centre (6, 4), one from the large one's
+    # (4, 4); the large grasp's σ is wider, so its value is higher and it owns the cell
+    assert t["size_map"][:, 4, 5].tolist() == [10.0, 10.0]
+    assert t["size_map"][:, 4, 6].tolist() == [2.0, 1.0]  # the small grasp's own centre
+
+
+def test_dense_l1_with_centre_weights_is_reg_l1():
+    """With weight 1 at the centre cells and 0 elsewhere the dense L1 is the centre-cell L1."""
+    from graspdata.train.loss import dense_l1
+
+    gen = torch.Generator().manual_seed(0)
+    pred = torch.randn(2, 2, 8, 8, generator=gen)
+    target = torch.randn(2, 2, 8, 8, generator=gen)
+    ind = torch.tensor([[3, 17, 0], [40, 63, 0]])
+    mask = torch.tensor([[1.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+    weight = torch.zeros(2, 1, 64)
+    for b in range(2):
+        weight[b, 0, ind[b, :2]] = 1
+    gathered = target.reshape(2, 2, 64).gather(2, ind[:, None].expand(2, 2, 3)).transpose(1, 2)
+    a = dense_l1(pred, target, weight.reshape(2, 1, 8, 8))
+    b = reg_l1(pred, ind, mask, gathered)
+    assert a.item() == pytest.approx(b.item(), rel=1e-3)  # both add 1e-4 to the count

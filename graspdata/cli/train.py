@@ -126,6 +126,12 @@ def _crop(value: str | None) -> tuple[int, int] | None:
     help="Training batches over which BatchNorm statistics are re-estimated before each "
     "validation and checkpoint (16; 0: off, the running averages as trained).",
 )
+@click.option(
+    "--regression",
+    type=click.Choice(["centre", "gaussian"]),
+    help="Where size and angle are regressed: at each grasp's centre cell (centre: CenterNet, "
+    "the paper) or over its Gaussian, weighted (gaussian: TTFNet's, more cells to learn from).",
+)
 @click.option("--mu-off", type=click.FloatRange(min=0), help="Weight of the offset L1 (1).")
 @click.option("--mu-size", type=click.FloatRange(min=0), help="Weight of the size L1 (0.1).")
 @click.option("--mu-angle", type=click.FloatRange(min=0), help="Weight of the angle L1 (1).")
@@ -175,6 +181,11 @@ def _crop(value: str | None) -> tuple[int, int] | None:
 )
 @click.option("--val-from", type=_FORMATS, help="Format of --val (default: detected).")
 @click.option("--val-every", type=click.IntRange(1), help="Validate every N epochs (1).")
+@click.option(
+    "--val-every-steps",
+    type=click.IntRange(1),
+    help="Also validate (and save) every N optimizer steps, mid-epoch too.",
+)
 @click.option(
     "--iou-mode",
     type=click.Choice(["exact", "raster"]),

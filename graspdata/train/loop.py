@@ -286,7 +286,12 @@ def _datasets(
 ) -> tuple[GraspTorchDataset, GraspTorchDataset | None]:
     """The training set (augmented when ``cfg.augment``) and the validation set or None;
     decoded up front when ``cfg.cache``."""
-    tcfg = TargetConfig(STRIDE, cfg.max_objects, angle_encoding=cfg.model.angle_encoding)
+    tcfg = TargetConfig(
+        STRIDE,
+        cfg.max_objects,
+        angle_encoding=cfg.model.angle_encoding,
+        regression=cfg.regression,
+    )
     aug = GraspAugment(cfg.augment_pipeline) if cfg.augment else None  # see _Run.set_augment
     ch = cfg.model.channels
     size, crop = cfg.input_size, cfg.crop

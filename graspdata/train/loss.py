@@ -47,14 +47,25 @@ def reg_l1(pred: torch.Tensor, ind: torch.Tensor, mask: torch.Tensor, target: to
     return (F.l1_loss(p * m, target * m, reduction="sum")) / (m.sum() + 1e-4)
 
 
+def dense_l1(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor):
+    """L1 over every cell, weighted by ``weight`` (B, 1, H, W), averaged like :func:`reg_l1`:
+    the weighted sum over cells and channels by the weights' sum times the channels."""
+    wsum = weight.sum() * pred.shape[1]
+    return (F.l1_loss(pred.float(), target, reduction="none") * weight).sum() / (wsum + 1e-4)
+
+
 def total_loss(
     out: dict, batch: dict, w: LossWeights
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Scalar loss and its unweighted parts (detached, for the log; no device sync here)."""
     lk = focal_loss(out["hm"], batch["hm"])
     lo = reg_l1(out["off"], batch["ind"], batch["mask"], batch["off"])
-    ls = reg_l1(out["size"], batch["ind"], batch["mask"], batch["size"])
-    la = reg_l1(out["angle"], batch["ind"], batch["mask"], batch["angle"])
+    if "reg_w" in batch:  # gaussian regression (targets.py)
+        ls = dense_l1(out["size"], batch["size_map"], batch["reg_w"])
+        la = dense_l1(out["angle"], batch["angle_map"], batch["reg_w"])
+    else:
+        ls = reg_l1(out["size"], batch["ind"], batch["mask"], batch["size"])
+        la = reg_l1(out["angle"], batch["ind"], batch["mask"], batch["angle"])
     loss = lk + w.offset * lo + w.size * ls + w.angle * la
     parts = {"hm": lk.detach(), "off": lo.detach(), "size": ls.detach(), "angle": la.detach()}
     return loss, parts

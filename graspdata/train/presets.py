@@ -31,6 +31,9 @@ class TrainConfig:
     warmup_steps: int = 0  # linear warm-up of the learning rate over the first steps
     loss: LossWeights = field(default_factory=LossWeights)
     max_objects: int = 256
+    # "centre": size and angle regressed at each grasp's centre cell (CenterNet, the paper);
+    # "gaussian": at every cell of its Gaussian, weighted (targets.py)
+    regression: str = "centre"
     augment: bool = True
     augment_pipeline: str | None = None  # albumentations JSON (graspdata augment --pipeline)
     # fraction of the budget trained with quarter turns and flips in place of the default
@@ -79,6 +82,8 @@ class TrainConfig:
             if len(crop) != 2 or min(crop) < 1:
                 raise UsageError(f"crop: {self.crop} must be a positive width and height")
             object.__setattr__(self, "crop", check_image_size("crop", crop))
+        if self.regression not in ("centre", "gaussian"):
+            raise UsageError(f"unknown regression {self.regression!r}; known: centre, gaussian")
         if self.warmup_steps < 0 or self.bn_batches < 0:
             raise UsageError("warm-up steps and BatchNorm batches must be 0 or more")
         if not 0 <= self.curriculum <= 1:

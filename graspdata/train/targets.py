@@ -6,6 +6,12 @@ offset (x/s − ⌊x/s⌋, y/s − ⌊y/s⌋); sizes are w/s, h/s (s = stride 4)
 (``theta``) or (cos 2θ, sin 2θ) (``sincos``). One grasp per cell: when several positive grasps
 fall in the same cell (Jacquard repeats a grasp with several jaw sizes) the first one is kept.
 Negative grasps are not targets. Centres outside the map are dropped.
+
+``regression="gaussian"`` also supervises size and angle at every cell of each grasp's
+Gaussian, weighted by its value there (the grasp whose Gaussian is highest owns a cell), as
+TTFNet does (Liu et al., "Training-Time-Friendly Network for Real-Time Object Detection",
+AAAI 2020): some 25 supervised cells a grasp instead of one. The offset stays at the centre
+cell (elsewhere it would leave [0, 1)); decoding still reads the peak's cell.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ class TargetConfig:
     min_overlap: float = 0.7
     min_radius: int = 1
     angle_encoding: str = "theta"
+    regression: str = "centre"  # or "gaussian": size and angle over each grasp's Gaussian
 
 
 def gaussian_radius(w: np.ndarray, h: np.ndarray, min_overlap: float = 0.7) -> np.ndarray:
@@ -73,7 +80,8 @@ def build_targets(grasps: GraspSet, out_size: tuple[int, int], cfg: TargetConfig
     """Targets for grasps in input pixels. ``out_size`` = (W, H) of the output map.
 
     Returns numpy arrays: ``hm`` (1, H, W) float32, ``ind`` (K,) int64 (y·W + x), ``mask`` (K,)
-    float32, ``off`` (K, 2), ``size`` (K, 2), ``angle`` (K, 1|2) float32.
+    float32, ``off`` (K, 2), ``size`` (K, 2), ``angle`` (K, 1|2) float32; with ``gaussian``
+    regression also ``reg_w`` (1, H, W), ``size_map`` (2, H, W) and ``angle_map`` (1|2, H, W).
     """
     Wo, Ho = out_size
     K, s = cfg.max_objects, cfg.stride
@@ -106,4 +114,41 @@ def build_targets(grasps: GraspSet, out_size: tuple[int, int], cfg: TargetConfig
     t["off"][:n] = np.stack([cx[sel] - ix[sel], cy[sel] - iy[sel]], axis=1)
     t["size"][:n] = np.stack([w, h], axis=1)
     t["angle"][:n] = encode_angle(g.theta[sel], cfg.angle_encoding)
+    if cfg.regression == "gaussian":
+        t.update(dense_targets(ix[sel], iy[sel], radius, t["size"][:n], t["angle"][:n], Wo, Ho))
     return t
+
+
+def dense_targets(
+    ix: np.ndarray,
+    iy: np.ndarray,
+    radius: np.ndarray,
+    size: np.ndarray,
+    angle: np.ndarray,
+    W: int,
+    H: int,
+) -> dict[str, np.ndarray]:
+    """``reg_w`` (1, H, W): at each cell the highest Gaussian value of any grasp (0 outside
+    them all), and that grasp's ``size_map`` (2, H, W) and ``angle_map`` (A, H, W)."""
+    w = np.zeros((H, W), np.float32)
+    owner = np.full((H, W), -1, np.int64)
+    for k in range(len(ix)):
+        r = int(radius[k])
+        sigma = (2 * r + 1) / 6.0
+        y0, y1 = max(iy[k] - r, 0), min(iy[k] + r + 1, H)
+        x0, x1 = max(ix[k] - r, 0), min(ix[k] + r + 1, W)
+        if y0 >= y1 or x0 >= x1:
+            continue
+        dy = np.arange(y0, y1)[:, None] - iy[k]
+        dx = np.arange(x0, x1)[None, :] - ix[k]
+        val = np.exp(-(dx**2 + dy**2) / (2 * sigma**2)).astype(np.float32)
+        win = w[y0:y1, x0:x1]
+        take = val > win
+        win[take] = val[take]
+        owner[y0:y1, x0:x1][take] = k
+    has = owner >= 0
+    size_map = np.zeros((2, H, W), np.float32)
+    angle_map = np.zeros((angle.shape[1], H, W), np.float32)
+    size_map[:, has] = size[owner[has]].T
+    angle_map[:, has] = angle[owner[has]].T
+    return {"reg_w": w[None], "size_map": size_map, "angle_map": angle_map}
