@@ -140,3 +140,22 @@ def test_the_rule_itself(tmp_path):
         check_not_input(tmp_path, f, folder=True)
     check_not_input(tmp_path, f)  # a file output beside the input's folder: allowed
     check_not_input(tmp_path / "b", tmp_path / "a", None, "-", folder=True)
+
+
+def test_train_out_inside_the_training_data(data):
+    pytest.importorskip("torch")
+    before = tree(data)
+    out = data / "run"
+    refused(run("train", data, "--out", out, "--preset", "smoke"), out, data, "is inside the input")
+    assert tree(data) == before
+
+
+def test_predict_out_onto_its_checkpoint_or_into_its_images(data, tmp_path):
+    """The checkpoint file is checked before it is read: any file stands in for it here."""
+    pytest.importorskip("torch")
+    ckpt = tmp_path / "best.pt"
+    ckpt.write_bytes(b"not read")
+    refused(run("predict", ckpt, data, "--out", ckpt), ckpt, ckpt, "is the input")
+    out = data / "preds.json"
+    refused(run("predict", ckpt, data, "--out", out), out, data, "is inside the input")
+    assert ckpt.read_bytes() == b"not read" and not out.exists()

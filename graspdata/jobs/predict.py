@@ -10,7 +10,7 @@ from .. import converters, predictions
 from ..converters.base import ReadOptions
 from ..errors import DataError, UsageError
 from ..imageio import IMAGE_EXTS
-from ..outputs import atomic_write_text
+from ..outputs import atomic_write_text, check_not_input
 from . import Progress, as_paths
 
 #: (id, image path, depth path or None): one image to predict on.
@@ -66,6 +66,8 @@ class PredictReport:
 def predict(opts: PredictOptions, progress: Progress = None) -> PredictReport:
     """Predict on every input image and write ``opts.out`` atomically. ``progress(done,
     total)`` in images, after each batch is read."""
+    if opts.out is not None:
+        check_not_input(opts.out, opts.checkpoint, opts.inputs, opts.intrinsics, opts.extrinsics)
     if opts.out is not None and opts.out.exists() and not opts.overwrite:
         raise UsageError(f"output {opts.out} exists (use `overwrite=True` to replace it)")
     if opts.extrinsics is not None and opts.intrinsics is None:

@@ -13,7 +13,7 @@ from .. import converters
 from ..converters.base import ReadOptions
 from ..dataset import Dataset
 from ..errors import DataError, UsageError
-from ..outputs import check_parents
+from ..outputs import check_not_input, check_parents
 from . import Progress, as_paths
 
 
@@ -61,6 +61,8 @@ def train(
     under torchrun) and each epoch's row (None: stderr); ``progress(done, total)``: images
     decoded up front, then the steps of each epoch."""
     check_parents(opts.out)  # before torch and the reading, not after them
+    # only the run's own files are replaced in --out, so it may hold other things
+    check_not_input(opts.out, opts.data, opts.val_data, opts.objects, opts.read.images_dir)
     from ..train.loop import prepare_out, stderr
     from ..train.loop import train as run
     from ..train.presets import preset as make_preset
