@@ -51,11 +51,13 @@ def curve_printer(t_start: float):
         rows.append(r)
         if r.get("val_acc") is None:
             return
+        cpu = f" ({r['cpu_s'] / 60:5.2f} CPU-min)" if "cpu_s" in r else ""
         print(
-            f"  {r['time_s'] / 60:6.2f} min  epoch {r['epoch']:>7}  step {r['step']:5d}  "
-            f"loss {r['loss']:.3f} (hm {r['hm']:.3f})  acc {100 * r['val_acc']:5.1f} %  "
-            f"strict {100 * r['val_acc_strict']:5.1f} %  (validation {r['val_s']:.0f} s, "
-            f"load {os.getloadavg()[0]:.1f})",
+            f"  {r['time_s'] / 60:6.2f} min{cpu}  epoch {r['epoch']:>7}  step {r['step']:5d}  "
+            f"loss {r['loss']:.3f} (hm {r['hm']:.3f}, angle {r['angle']:.3f}, off {r['off']:.3f})"
+            f"  acc {100 * r['val_acc']:5.1f} %  strict {100 * r['val_acc_strict']:5.1f} %  "
+            f"IoU {r['val_iou']:.2f}  angle error {r['val_angle_err']:4.1f}°  "
+            f"(validation {r['val_s']:.0f} s, load {os.getloadavg()[0]:.1f})",
             flush=True,
         )
 

@@ -498,6 +498,7 @@ class _Run:
             "epoch": epoch,
             "step": self.state.step,
             "time_s": round(time.perf_counter() - self.t0, 2),
+            "cpu_s": round(time.process_time() - self.cpu0, 2),  # this process, since its start
             "lr": lr,
         }
         row.update(

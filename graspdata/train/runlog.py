@@ -28,6 +28,7 @@ LOG_FIELDS = [
     "val_images",
     "val_s",
     "best_acc",
+    "cpu_s",
 ]
 
 
