@@ -10,7 +10,7 @@
 
 3. ``--real cornell``: a real Cornell release folder (--cornell, default
    ../shared/corpus/cornell-release/01: 50 images), image-wise k-fold (--folds, --fold-list),
-   each recipe (--recipes: cornell, old, cornell-free) with the same budget of the process's
+   each recipe (--recipes: cornell, old and the ablations in RECIPES) with the same budget of the process's
    CPU time per fold (--fold-seconds; a shared machine's load does not change the compute),
    validating every --eval-steps steps. Prints every evaluation and per fold the mean of the
    last four (not the best one: choosing the best on the held-out images would flatter it),
@@ -170,12 +170,13 @@ RECIPES = {
     "old": dict(name="synthetic", input_size=320, batch_size=8, augment=True, schedule="constant"),
     "cornell": dict(name="cornell"),
     # the cornell preset with the paper's free rotation from the start (no curriculum), with
-    # it after 60 % of the budget, and on whole images (no crop)
+    # it after 60 % of the budget, on whole images (no crop)
     "cornell-free": dict(name="cornell", curriculum=0.0),
     "cornell-switch": dict(name="cornell", curriculum=0.6),
     "cornell-whole": dict(name="cornell", crop=None),
-    # size and angle regressed over each grasp's Gaussian (TTFNet), not its centre cell alone
-    "cornell-dense": dict(name="cornell", regression="gaussian"),
+    # size and angle regressed at each grasp's centre cell alone (CenterNet), not over its
+    # Gaussian (TTFNet)
+    "cornell-centre": dict(name="cornell", regression="centre"),
 }
 
 

@@ -49,8 +49,9 @@ def _crop(value: str | None) -> tuple[int, int] | None:
     default="paper",
     show_default=True,
     help="paper: the published protocol; cornell: real Cornell-like data on a small budget "
-    "(ResNet18, 320 px, warm-up, cosine over the budget, quarter turns first); smoke: tiny "
-    "and CPU-quick; synthetic: the benchmark's. Every option below overrides it.",
+    "(ResNet18, a 320x320 centre crop at 256 px, warm-up and cosine over the budget, quarter "
+    "turns, gaussian regression); smoke: tiny and CPU-quick; synthetic: the benchmark's. "
+    "Every option below overrides it.",
 )
 @click.option("--backbone", type=click.Choice(choices.BACKBONES), help="Feature extractor.")
 @click.option(

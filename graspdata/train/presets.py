@@ -1,7 +1,8 @@
 """Training configuration and its presets.
 
 ``paper``: the published protocol (Adam, lr 1e-3, batch 8, 200 epochs, 512 px, ResNet50,
-improved CBAM + GSConv, direct θ). ``smoke``: the same architecture family shrunk to run on a
+improved CBAM + GSConv, direct θ). ``cornell``: real Cornell-like data on a CPU budget
+(docs/train.md gives each choice's measured reason). ``smoke``: the same architecture family shrunk to run on a
 laptop CPU in seconds (ResNet18, 128 px, 2 epochs). ``synthetic``: the benchmark's setting
 (ResNet18 from scratch, 256 px, batch 16, (cos 2θ, sin 2θ)). Any option overrides a preset.
 """
@@ -108,8 +109,9 @@ class TrainConfig:
 
 PRESETS: dict[str, TrainConfig] = {
     "paper": TrainConfig(),
-    # Real Cornell-like data on a CPU budget (docs/train.md, "The cornell preset"): what
-    # bench/bench_train.py --real cornell measured best at 12 CPU-minutes.
+    # Real Cornell-like data on a CPU budget: what bench/bench_train.py --real cornell measured
+    # best at 12 CPU-minutes (docs/train.md): the crop doubles the object's pixels, quarter
+    # turns let the angle head learn, gaussian regression gives it ~25 cells a grasp.
     "cornell": TrainConfig(
         model=ModelConfig("resnet18", "eca-cbam", "gsconv", "sincos"),
         input_size=256,
@@ -119,6 +121,7 @@ PRESETS: dict[str, TrainConfig] = {
         schedule="cosine",
         warmup_steps=50,
         curriculum=1.0,
+        regression="gaussian",
     ),
     "smoke": TrainConfig(
         model=ModelConfig("resnet18", "eca-cbam", "gsconv", "sincos"),
