@@ -10,11 +10,11 @@
 
 3. ``--real cornell``: a real Cornell release folder (--cornell, default
    ../shared/corpus/cornell-release/01: 50 images), image-wise k-fold (--folds, --fold-list),
-   each recipe (--recipes: cornell, old and the ablations in RECIPES) with the same budget of the process's
-   CPU time per fold (--fold-seconds; a shared machine's load does not change the compute),
-   validating every --eval-steps steps. Prints every evaluation and per fold the mean of the
-   last four (not the best one: choosing the best on the held-out images would flatter it),
-   top-1 IoU, angle error and the angle / offset losses against their constant-prediction
+   each recipe (--recipes: cornell, old and the ablations in RECIPES) with the same budget of
+   the process's CPU time per fold (--fold-seconds; a shared machine's load does not change the
+   compute), validating every --eval-steps steps. Prints every evaluation and per fold the mean
+   of the last four (not the best one: choosing the best on the held-out images would flatter
+   it), top-1 IoU, angle error and the angle / offset losses against their constant-prediction
    values.
 
     python bench/bench_train.py [--minutes 20] [--encodings sincos,theta] [--skip-jacquard]
