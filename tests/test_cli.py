@@ -360,8 +360,9 @@ def test_train_bar_through_each_epoch_and_the_run_named_at_the_end(
     r = run(*args, "--out", tmp_path / "r", "--json")
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["epochs"] == 1
-    assert re.search(r"training \[#+\] 3/3 100%", r.stderr), r.stderr  # 9 training images: 3 steps
-    assert "epoch 1/1 step 3" in r.stderr
+    # 9 training images, batch 4: 2 steps (the last batch of 1 is dropped)
+    assert re.search(r"training \[#+\] 2/2 100%", r.stderr), r.stderr
+    assert "epoch 1/1 step 2" in r.stderr
     q = tmp_path / "q"
     r = run(*args, "--out", q, "-q")
     assert r.exit_code == 0, r.output
