@@ -6,7 +6,8 @@
    rectangle-metric accuracy (and the strict IoU > 0.5 / 15° one) at every evaluation, then
    when the run first passed 90 / 95 / 99 %.
 2. Real: the conformance corpus' Jacquard sample scenes (scenes 0–1 of each object
-   train, scene 2 validates), letterboxed 1024 → --jacquard-size, with augmentation.
+   train, scene 2 validates), letterboxed 1024 → --jacquard-size, with the cornell preset on
+   whole frames, --jacquard-minutes of CPU time.
 
 3. ``--real cornell``: a real Cornell release folder (--cornell, default
    ../shared/corpus/cornell-release/01: 50 images), image-wise k-fold (--folds, --fold-list),
@@ -134,28 +135,31 @@ def jacquard(args, work: Path) -> None:
         f"to {args.jacquard_size}, {sum(len(s.grasps) for s in tr)} / "
         f"{sum(len(s.grasps) for s in va)} grasps"
     )
+    # the cornell preset on whole frames (Jacquard's objects fill more of theirs), with the
+    # budget in CPU time like the real-Cornell folds
     cfg = preset(
-        "synthetic",
+        "cornell",
+        crop=None,
         input_size=args.jacquard_size,
-        batch_size=8,
-        lr=1e-3,
         epochs=10000,
-        augment=True,
         time_limit_min=args.jacquard_minutes,
-        val_every=args.jacquard_eval_epochs,
+        time_clock="cpu",
+        val_every=10**9,
+        val_every_steps=args.eval_steps,
         log_every=0,
         threads=args.threads,
+        pictures=0,
     )
     m = cfg.model
     print(
-        f"== {m.backbone} / {m.attention} / {m.decoder} / {m.angle_encoding}, from scratch, "
-        f"batch 8, augmentation on, {args.jacquard_minutes} min limit",
+        f"== cornell preset, whole frames: {m.backbone} / {m.angle_encoding}, from scratch, "
+        f"batch {cfg.batch_size}, {args.jacquard_minutes} CPU-min limit",
         flush=True,
     )
     rows, show = curve_printer(time.perf_counter())
     s = train(tr, va, cfg, work / "run_jacquard", on_eval=show, log=lambda msg: None)
     accs = [r["val_acc"] for r in rows if r.get("val_acc") is not None]
-    tail = accs[-5:]
+    tail = accs[-4:]
     print(
         f"jacquard: {len(va)} validation scenes; accuracy at the last {len(tail)} evaluations "
         f"{', '.join(f'{100 * a:.0f}' for a in tail)} % (mean {100 * sum(tail) / len(tail):.0f} %"
@@ -272,7 +276,6 @@ def main() -> None:
     ap.add_argument("--eval-steps", type=int, default=50)
     ap.add_argument("--jacquard-size", type=int, default=320)
     ap.add_argument("--jacquard-minutes", type=float, default=10.0)
-    ap.add_argument("--jacquard-eval-epochs", type=int, default=10)
     ap.add_argument("--skip-synthetic", action="store_true")
     ap.add_argument("--skip-jacquard", action="store_true")
     ap.add_argument("--threads", type=int, default=None)
@@ -288,7 +291,7 @@ def main() -> None:
     a = ap.parse_args()
     if a.quick:
         a.minutes, a.train, a.val, a.eval_steps = 1.0, 64, 16, 4
-        a.jacquard_minutes, a.jacquard_size, a.jacquard_eval_epochs = 0.5, 128, 2
+        a.jacquard_minutes, a.jacquard_size = 0.5, 128
     print(
         f"# {os.cpu_count()} CPUs, torch {torch.__version__}, "
         f"{a.threads or torch.get_num_threads()} threads, "
