@@ -11,7 +11,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import run, tree
+from conftest import SAMPLE_DATA, run, tree
 
 from graspdata import converters as C
 from graspdata.jobs.convert import WRITE_OPTION_FORMATS
@@ -138,11 +138,14 @@ def test_negatives_written_as_a_class_get_a_note(tmp_path, cornell):
     r = run("convert", tmp_path / "out", tmp_path / "back", "--to", "cornell")  # the read side
     assert r.exit_code == 0
     assert (
-        f"note: yolo-obb holds no negative grasps: all {pos + neg} are written as positives, "
-        "whatever their class ('grasp', 'neg'); a class that held negatives (written with "
-        "--negative-class) is positives now"
+        f"note: yolo-obb holds no negative grasps: {neg} of class 'neg' are written as "
+        "positives (if they were negatives written as a class with --negative-class, they are "
+        "positives now)"
     ) in r.stderr.splitlines()
     assert _counts(tmp_path / "back", "cornell") == (pos + neg, 0)
+    # classes that do not say "neg" get no such note (sample_data's LabelImg2 classes)
+    r = run("convert", SAMPLE_DATA / "labelimg2", tmp_path / "plain", "--to", "cornell")
+    assert r.exit_code == 0 and "holds no negative grasps" not in r.stderr
 
 
 def test_score_warns_when_prediction_angles_look_like_degrees(tmp_path, cornell):

@@ -135,13 +135,20 @@ def _negative_notes(ds, src_fmt: str, opts: ConvertOptions) -> list[str]:
         )
     src, dst = converters.get(src_fmt), converters.get(opts.dst_fmt)
     if ds.n_grasps and not src.HOLDS_NEGATIVES and dst.HOLDS_NEGATIVES:
-        names = sorted({str(n) for s in ds.samples for n in s.grasps.name.tolist() if n})
-        shown = ", ".join(repr(n) for n in names[:5]) + (", ..." if len(names) > 5 else "")
-        notes.append(
-            f"{src_fmt} holds no negative grasps: all {ds.n_grasps} are written as positives, "
-            f"whatever their class ({shown or 'none named'}); a class that held negatives "
-            "(written with `negative_class`) is positives now"
-        )
+        # only classes whose name says they may have been negatives written as a class: a
+        # note on every plain class would bury the one that matters
+        counts: dict[str, int] = {}
+        for s in ds.samples:
+            for n in s.grasps.name.tolist():
+                if n and "neg" in str(n).lower():
+                    counts[str(n)] = counts.get(str(n), 0) + 1
+        if counts:
+            shown = ", ".join(f"{c} of class {n!r}" for n, c in sorted(counts.items()))
+            notes.append(
+                f"{src_fmt} holds no negative grasps: {shown} are written as positives (if "
+                "they were negatives written as a class with `negative_class`, they are "
+                "positives now)"
+            )
     return notes
 
 
