@@ -230,7 +230,9 @@ def _start(
     m = cfg.model
     say(
         f"training {m.backbone} / {m.attention} / {m.decoder} / {m.angle_encoding} / "
-        f"{m.channels} at {cfg.input_size} px on {len(train_ds)} images"
+        f"{m.channels} at {cfg.input_size} px"
+        + (f" (centred {cfg.crop[0]}×{cfg.crop[1]} crop)" if cfg.crop else "")
+        + f" on {len(train_ds)} images"
         + (f", validating on {len(val_ds)}" if val_ds else ", no validation")
         + (f" ({dropped_val} without positive grasps left out)" if dropped_val else "")
         + f"; {info.world} process(es) on {info.device}, {torch.get_num_threads()} threads"
