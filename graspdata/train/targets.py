@@ -50,11 +50,15 @@ def gaussian_radius(w: np.ndarray, h: np.ndarray, min_overlap: float = 0.7) -> n
     return np.minimum(np.minimum(r1, r2), r3)
 
 
-def draw_gaussians(hm: np.ndarray, cx: np.ndarray, cy: np.ndarray, radius: np.ndarray) -> None:
+def draw_gaussians(
+    hm: np.ndarray, cx: np.ndarray, cy: np.ndarray, radius: np.ndarray
+) -> np.ndarray | None:
     """Splat exp(−d²/2σ²), σ = (2r+1)/6, at integer centres into ``hm`` (H, W), keeping the max
-    where they overlap. Vectorised over grasps with one window of the largest diameter."""
+    where they overlap. Vectorised over grasps with one window of the largest diameter.
+    Returns the owner of each cell (H, W): the first grasp whose value there is the max, −1
+    outside every Gaussian (None when there is no grasp)."""
     if len(cx) == 0:
-        return
+        return None
     H, W = hm.shape
     rmax = int(radius.max())
     d = np.arange(-rmax, rmax + 1)
@@ -66,7 +70,14 @@ def draw_gaussians(hm: np.ndarray, cx: np.ndarray, cy: np.ndarray, radius: np.nd
     px = cx[:, None, None] + dx[None]
     py = cy[:, None, None] + dy[None]
     ok = inside & (px >= 0) & (px < W) & (py >= 0) & (py < H)
-    np.maximum.at(hm, (py[ok], px[ok]), val[ok].astype(hm.dtype))
+    py, px, v = py[ok], px[ok], val[ok].astype(hm.dtype)
+    np.maximum.at(hm, (py, px), v)
+    k = np.broadcast_to(np.arange(len(cx))[:, None, None], ok.shape)[ok]
+    top = v == hm[py, px]
+    owner = np.full((H, W), len(cx), np.int64)
+    np.minimum.at(owner, (py[top], px[top]), k[top])
+    owner[owner == len(cx)] = -1
+    return owner
 
 
 def encode_angle(theta: np.ndarray, encoding: str) -> np.ndarray:
@@ -99,7 +110,7 @@ def build_targets(grasps: GraspSet, out_size: tuple[int, int], cfg: TargetConfig
     w, h = g.w[sel] / s, g.h[sel] / s
     radius = np.maximum(np.floor(gaussian_radius(w, h, cfg.min_overlap)), cfg.min_radius)
     hm = np.zeros((Ho, Wo), np.float32)
-    draw_gaussians(hm, ix[sel], iy[sel], radius.astype(np.int64))
+    owner = draw_gaussians(hm, ix[sel], iy[sel], radius.astype(np.int64))
     a = 1 if cfg.angle_encoding == "theta" else 2
     t: dict[str, np.ndarray] = {
         "hm": hm[None],
@@ -115,40 +126,21 @@ def build_targets(grasps: GraspSet, out_size: tuple[int, int], cfg: TargetConfig
     t["size"][:n] = np.stack([w, h], axis=1)
     t["angle"][:n] = encode_angle(g.theta[sel], cfg.angle_encoding)
     if cfg.regression == "gaussian":
-        t.update(dense_targets(ix[sel], iy[sel], radius, t["size"][:n], t["angle"][:n], Wo, Ho))
+        t.update(dense_targets(hm, owner, t["size"][:n], t["angle"][:n]))
     return t
 
 
 def dense_targets(
-    ix: np.ndarray,
-    iy: np.ndarray,
-    radius: np.ndarray,
-    size: np.ndarray,
-    angle: np.ndarray,
-    W: int,
-    H: int,
+    hm: np.ndarray, owner: np.ndarray | None, size: np.ndarray, angle: np.ndarray
 ) -> dict[str, np.ndarray]:
-    """``reg_w`` (1, H, W): at each cell the highest Gaussian value of any grasp (0 outside
-    them all), and that grasp's ``size_map`` (2, H, W) and ``angle_map`` (A, H, W)."""
-    w = np.zeros((H, W), np.float32)
-    owner = np.full((H, W), -1, np.int64)
-    for k in range(len(ix)):
-        r = int(radius[k])
-        sigma = (2 * r + 1) / 6.0
-        y0, y1 = max(iy[k] - r, 0), min(iy[k] + r + 1, H)
-        x0, x1 = max(ix[k] - r, 0), min(ix[k] + r + 1, W)
-        if y0 >= y1 or x0 >= x1:
-            continue
-        dy = np.arange(y0, y1)[:, None] - iy[k]
-        dx = np.arange(x0, x1)[None, :] - ix[k]
-        val = np.exp(-(dx**2 + dy**2) / (2 * sigma**2)).astype(np.float32)
-        win = w[y0:y1, x0:x1]
-        take = val > win
-        win[take] = val[take]
-        owner[y0:y1, x0:x1][take] = k
-    has = owner >= 0
+    """``reg_w`` (1, H, W): the heatmap itself (at each cell the highest Gaussian value of any
+    grasp, 0 outside them all), and each cell's owner's ``size_map`` (2, H, W) and
+    ``angle_map`` (A, H, W); ``owner`` as :func:`draw_gaussians` returns it."""
+    H, W = hm.shape
     size_map = np.zeros((2, H, W), np.float32)
     angle_map = np.zeros((angle.shape[1], H, W), np.float32)
-    size_map[:, has] = size[owner[has]].T
-    angle_map[:, has] = angle[owner[has]].T
-    return {"reg_w": w[None], "size_map": size_map, "angle_map": angle_map}
+    if owner is not None:
+        has = owner >= 0
+        size_map[:, has] = size[owner[has]].T
+        angle_map[:, has] = angle[owner[has]].T
+    return {"reg_w": hm[None].copy(), "size_map": size_map, "angle_map": angle_map}
