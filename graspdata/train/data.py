@@ -4,11 +4,11 @@ augment on the fly, build targets.
 Letterbox: the image (or, with ``crop``, its centred W×H region) is resized by
 s = size / max(W, H) (per axis exactly n_w / W and n_h / H, the sizes ``cv2.resize`` produced)
 and centred on a square canvas filled with the ImageNet mean.
-Points map with cv2's pixel-centre convention, x' = (x − x₀ + ½)·s_x − ½ + pad_x (x₀ the
-crop's left edge) (a grasp at a
-pixel's centre stays at the same pixel's centre); grasps map through their corners, so
-:meth:`Letterbox.inverse` is the exact inverse of :meth:`Letterbox.forward`. A non-square image
-thus keeps its aspect ratio; nothing is cropped.
+Points map with cv2's pixel-centre convention, x' = (x − x₀ + ½)·s_x − ½ + pad_x, x₀ the
+crop's left edge (0 without one): a grasp at a pixel's centre stays at the same pixel's
+centre. Grasps map through their corners, so :meth:`Letterbox.inverse` is the exact inverse of
+:meth:`Letterbox.forward`. A non-square image thus keeps its aspect ratio; without ``crop``
+nothing is cut off.
 
 Depth (``channels`` ``depth`` or ``rgbd``) is normalised the GG-CNN / GR-ConvNet way: holes
 (0, negative or non-finite values) are filled with their OpenCV Navier–Stokes inpainting,
@@ -77,6 +77,13 @@ class Letterbox:
     @property
     def scale(self) -> tuple[float, float]:
         return self.new[0] / self.seen[0], self.new[1] / self.seen[1]
+
+    def inside(self, u, v):
+        """Whether points (u, v) of the canvas, in pixel-edge coordinates (a pixel's centre is
+        i + ½), lie on the letterboxed image rather than its padding; numpy or torch arrays,
+        broadcast."""
+        (px, py), (nw, nh) = self.pad, self.new
+        return (u >= px) & (u < px + nw) & (v >= py) & (v < py + nh)
 
     def _cut(self, a: np.ndarray, what: str) -> np.ndarray:
         h, w = a.shape[:2]
@@ -253,9 +260,7 @@ class GraspTorchDataset(torch.utils.data.Dataset):
         img, depth, lb = self.letterbox(i)
         g = lb.forward(self.samples[i].grasps)
         if lb.region is not None and len(g):  # grasps centred outside the crop are not seen
-            (px, py), (nw, nh) = lb.pad, lb.new
-            x, y = g.x + 0.5, g.y + 0.5
-            g = g[(x >= px) & (x < px + nw) & (y >= py) & (y < py + nh)]
+            g = g[lb.inside(g.x + 0.5, g.y + 0.5)]
         if self.augment is not None:
             seed = int(np.random.SeedSequence([self.seed, self.epoch, i]).generate_state(1)[0])
             # depth alone still needs an image to carry through the pipeline
@@ -286,13 +291,13 @@ class GraspAugment:
     def __init__(self, pipeline: str | None = None, quarter_turns: bool = False):
         from ..augment import DefaultPipeline, FixedPipeline, GraspAugmenter, load_pipeline
 
-        chosen: DefaultPipeline | FixedPipeline | None = None
+        chosen: DefaultPipeline | FixedPipeline | None = None  # None: the paper's default
+        if quarter_turns and pipeline is not None:
+            raise ValueError("quarter turns replace the default pipeline's rotation only")
         if quarter_turns:
-            if pipeline is not None:
-                raise ValueError("quarter turns replace the default pipeline's rotation only")
             chosen = DefaultPipeline(rotate=0.0, flip=0.5, quarter_turns=True)
-        else:
-            chosen = None if pipeline is None else load_pipeline(Path(pipeline))
+        elif pipeline is not None:
+            chosen = load_pipeline(Path(pipeline))
         self.augmenter = GraspAugmenter(chosen)
 
     def __call__(

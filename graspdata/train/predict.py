@@ -54,14 +54,10 @@ def predict_batches(
 
 def content_mask(lbs: Sequence[Letterbox], hm: torch.Tensor) -> torch.Tensor:
     """(B, 1, H, W) bool: output cells whose centres fall inside each image (not its padding)."""
-    b, _, H, W = hm.shape
+    H, W = hm.shape[-2:]
     cx = (torch.arange(W, device=hm.device) + 0.5) * STRIDE
     cy = (torch.arange(H, device=hm.device) + 0.5) * STRIDE
-    rows = []
-    for lb in lbs:
-        (px, py), (nw, nh) = lb.pad, lb.new
-        rows.append(((cy >= py) & (cy < py + nh))[:, None] & ((cx >= px) & (cx < px + nw))[None])
-    return torch.stack(rows)[:, None]
+    return torch.stack([lb.inside(cx[None, :], cy[:, None]) for lb in lbs])[:, None]
 
 
 def image_batches(

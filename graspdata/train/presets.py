@@ -1,9 +1,11 @@
-"""Training configuration and its presets. ``paper``: the published protocol (Adam, lr 1e-3, batch
-8, 200 epochs, 512 px, ResNet50, improved CBAM + GSConv, direct θ). ``cornell``: real Cornell-
-like data on a CPU budget (docs/train.md gives each choice's measured reason). ``smoke``: the
-same architecture family shrunk to run on a laptop CPU in seconds (ResNet18, 128 px, 2 epochs).
-``synthetic``: the benchmark's setting (ResNet18 from scratch, 256 px, batch 16, (cos 2θ, sin
-2θ)). Any option overrides a preset.
+"""Training configuration and its presets.
+
+``paper``: the published protocol (Adam, lr 1e-3, batch 8, 200 epochs, 512 px, ResNet50,
+improved CBAM + GSConv, direct θ). ``cornell``: real Cornell-like data on a CPU budget
+(docs/train.md gives each choice's measured reason). ``smoke``: the same architecture family
+shrunk to run on a laptop CPU in seconds (ResNet18, 128 px, 2 epochs). ``synthetic``: the
+benchmark's setting (ResNet18 from scratch, 256 px, batch 16, (cos 2θ, sin 2θ)). Any option
+overrides a preset.
 """
 
 from __future__ import annotations
