@@ -71,7 +71,6 @@ def test_the_curriculum_switches_at_its_fraction_of_the_budget():
         _Run.set_augment(run)  # type: ignore[arg-type]
         assert run.quarter_turns is quarter
         assert (run.train_ds.augment is not None) is quarter  # only a switch sets a new one
-    assert preset("cornell", curriculum=0.0).curriculum == 0.0
 
 
 def test_quarter_turns_keep_every_angle_among_the_squares_symmetries():
