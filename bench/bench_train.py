@@ -20,6 +20,7 @@
 
     python bench/bench_train.py [--minutes 20] [--encodings sincos,theta] [--skip-jacquard]
     python bench/bench_train.py --quick      # a 2-minute check that everything runs
+    python bench/bench_train.py --real overfit  # 8 images: BatchNorm statistics as trained, re-estimated
     python bench/bench_train.py --real cornell [--cornell DIR] [--fold-seconds 720] [--threads 1]
 """
 
@@ -262,6 +263,32 @@ def real_cornell(args, work: Path) -> None:
         )
 
 
+def overfit(args, work: Path) -> None:
+    """The 8 first images of --cornell, no augmentation, 256 px, batch 8, 100 steps, one
+    thread: the same weights validated with the running-average BatchNorm statistics
+    (--bn-batches 0) and with them re-estimated (the default). Training is identical in both
+    runs; only the statistics used to validate differ."""
+    samples = converters.read(args.cornell).samples[:8]
+    print(f"\noverfit: {', '.join(s.id for s in samples)}, no augmentation, 256 px", flush=True)
+    for bn in (0, 16):
+        cfg = preset(
+            "synthetic", input_size=256, batch_size=8, epochs=100, augment=False, val_every=25,
+            log_every=0, threads=1, bn_batches=bn, pictures=0,
+        )  # fmt: skip
+        rows: list[dict] = []
+        train(samples, samples, cfg, work / f"overfit_bn{bn}", on_eval=rows.append, log=print)
+        print(
+            f"bn_batches {bn:2d}: "
+            + "; ".join(
+                f"step {r['step']} acc {100 * r['val_acc']:.1f} % IoU {r['val_iou']:.2f} "
+                f"angle error {r['val_angle_err']:.1f}°"
+                for r in rows
+                if "val_acc" in r
+            ),
+            flush=True,
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--minutes", type=float, default=20.0)
@@ -280,7 +307,11 @@ def main() -> None:
     ap.add_argument("--skip-jacquard", action="store_true")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--quick", action="store_true", help="tiny sizes: checks that it runs")
-    ap.add_argument("--real", choices=["cornell"], help="only the real-data cross-validation")
+    ap.add_argument(
+        "--real",
+        choices=["cornell", "overfit"],
+        help="only the real-data cross-validation, or the BatchNorm overfit comparison",
+    )
     ap.add_argument("--cornell", type=Path, default=CORNELL)
     ap.add_argument("--folds", type=int, default=5)
     ap.add_argument("--fold-seconds", type=float, default=720.0, help="CPU seconds per fold")
@@ -302,6 +333,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_train_") as tmp:
         if a.real == "cornell":
             real_cornell(a, Path(tmp))
+        elif a.real == "overfit":
+            overfit(a, Path(tmp))
         else:
             if not a.skip_synthetic:
                 synthetic(a, Path(tmp))
