@@ -20,7 +20,7 @@
 
     python bench/bench_train.py [--minutes 20] [--encodings sincos,theta] [--skip-jacquard]
     python bench/bench_train.py --quick      # a 2-minute check that everything runs
-    python bench/bench_train.py --real overfit  # 8 images: BatchNorm statistics as trained, re-estimated
+    python bench/bench_train.py --real overfit  # BatchNorm statistics as trained / re-estimated
     python bench/bench_train.py --real cornell [--cornell DIR] [--fold-seconds 720] [--threads 1]
 """
 
